@@ -36,6 +36,18 @@ instead of decoding 240 ACKs a second; a refused frame is acknowledged
 anyway and raises FilError (ack_time_steps=True waits for the ACKs as an
 out-of-process simulator must).
 
+Next-event delivery: most physics steps hold no work of the firmware's
+own (it ticks at 50 Hz, physics runs at 240 Hz), and such a step's frames
+only hand it IMU samples and move its clock. So the in-process bridge
+queues each step's frames and delivers them, in one fil_exchange() call,
+at the first step whose TIME_STEP reaches the firmware's next due time
+(fil_next_due_us(): its next tick, telemetry frame or watchdog expiry) --
+before that step's physics, as always -- and at the end of every step()
+call and before any request. The firmware receives the very same bytes in
+the same order and handles every frame at the same firmware time, so
+the run is the one of delivering every step (a test holds them bit for bit
+together), for a fifth of the calls.
+
 Same settings, same trajectory, bit for bit: nothing here reads a clock or
 an unseeded generator.
 """
@@ -95,6 +107,17 @@ def stream_frame(msg_type: int, payload: bytes, seq: int, flags: int = 0) -> byt
     raw = _FRAME_HEADER.pack(PROTOCOL_VERSION, msg_type, flags, seq) + payload
     raw += crc16(raw).to_bytes(2, "little")
     return (_cobs_short(raw) if len(raw) < 254 else cobs_encode(raw)) + b"\x00"
+
+
+_TIME_STEP_RAW = struct.Struct("<BBBHI")  # the frame header, then TIME_STEP's advance_us
+
+
+def time_step_frame(advance_us: int, seq: int, flags: int = 0) -> bytes:
+    """stream_frame(MsgType.TIME_STEP, advance_us as u32, seq, flags) in one
+    pack: one goes out per physics step."""
+    raw = _TIME_STEP_RAW.pack(PROTOCOL_VERSION, MsgType.TIME_STEP.value, flags, seq, advance_us)
+    raw += crc16(raw).to_bytes(2, "little")
+    return _cobs_short(raw) + b"\x00"
 
 
 def position_fix_payload(time_ms: int, x_m: float, y_m: float, heading_deg: float) -> bytes:
@@ -326,10 +349,15 @@ class FirmwareLink:
         self._seq = 0
         self._answers: list[tuple[int, Message]] = []
         self._param_types: dict[str, int] = {}
+        #: Stream frames not delivered yet (next-event delivery, FirmwareInTheLoop.step).
+        self._queued: list[bytes] = []
+        self._queued_target_us = 0  # firmware time once they are delivered
+        self._due_us = 0  # the firmware's next due time, as of the last call into it
 
     def boot(self) -> Info:
         """Boot (or reset) the firmware and start the session: a leading 0x00,
         then INFO_REQ (FilError if it speaks another protocol version)."""
+        self.deliver()  # what the last steps sent was on the wire before the reset
         self.firmware.boot()
         self._answers.clear()
         self._decoder.reset()  # a frame cut short by the reset is not glued onto the next
@@ -341,16 +369,40 @@ class FirmwareLink:
 
     def time_step(self, advance_us: int) -> None:
         """One TIME_STEP: the firmware runs every task due in the next `advance_us`."""
+        self.deliver()
         target_us = (self.firmware.time_us + advance_us) & 0xFFFFFFFF
         self.send(encode_frame(MsgType.TIME_STEP, _U32.pack(advance_us), self._next_seq()))
         if self.firmware.time_us != target_us:
             self._lost_step()
 
     def send(self, data: bytes) -> None:
-        """Frames (already encoded) to the firmware; what it answers is sorted."""
-        out = self.firmware.exchange(data)
+        """Frames (already encoded) to the firmware, after any queued ones;
+        what it answers is sorted."""
+        if self._queued:
+            data = b"".join(self._queued) + data
+            self._queued.clear()
+        self._exchange(data)
+
+    def deliver(self) -> None:
+        """Hand the firmware the stream frames queued by the last steps (see
+        the module docstring) and check that its clock arrived."""
+        if not self._queued:
+            return
+        data = b"".join(self._queued)
+        self._queued.clear()
+        self._exchange(data)
+        if self.firmware.time_us != self._queued_target_us:
+            self._lost_step()
+
+    def _exchange(self, data: bytes) -> None:
+        fw = self.firmware
+        out = fw.exchange(data)
         if out:
             self._take(out)
+        due = getattr(fw, "next_due_us", None)
+        if due is not None:
+            # A reset stops the firmware: deliver the next step at once, so it is found there.
+            self._due_us = due if fw.reset_pending == NO_RESET else fw.time_us
 
     # hooks: what a received TELEMETRY or EVENT becomes
     def _on_telemetry(self, msg: Telemetry) -> None:
@@ -401,8 +453,9 @@ class FirmwareLink:
         expected = response_type(msg.TYPE)
         self.stats.frames_out += 1
         data = encode_frame(msg.TYPE, msg.encode(), seq)
+        self.deliver()
         for _ in range(_REQUEST_POLLS):
-            self._take(self.firmware.exchange(data))
+            self._exchange(data)
             data = b""
             for i, (frame_seq, answer) in enumerate(self._answers):
                 if frame_seq != seq:
@@ -554,40 +607,53 @@ class FirmwareInTheLoop(FirmwareLink):
         self.step(round(duration_s / self._dt_s))
 
     def step(self, n: int = 1) -> None:
-        """`n` lockstep cycles: sensors and truth in, TIME_STEP, physics step."""
+        """`n` lockstep cycles: sensors and truth in, TIME_STEP, physics step.
+        Frames reach the firmware by next-event delivery (module docstring)
+        unless ack_time_steps is set or the firmware cannot say when it is
+        due (a process): then every step's go at once."""
         world, fw, s, stats = self.world, self.firmware, self.settings, self.stats
         sample_period_s = 1.0 / s.sample_rate_hz if s.sample_rate_hz > 0 else math.inf
         step_flags = FLAG_ACK_REQ if s.ack_time_steps else 0
+        every_step = s.ack_time_steps or not hasattr(fw, "next_due_us")
+        queued, fw_us, next_seq = self._queued, self._fw_us, self._next_seq
+        sensor_inject = MsgType.SENSOR_INJECT.value
+        dt_s = self._dt_s
         for _ in range(n):
             t = world.time_s
-            now_us = self._fw_us(t)
-            frames = []
-            for sample in world.take_imu_samples():
-                frames.append(stream_frame(MsgType.SENSOR_INJECT, sensor_inject_payload(
-                    self._fw_us(sample.time_s), sample.gyro_dps, sample.accel_g), self._next_seq()))
-                stats.imu_samples += 1
+            now_us = fw_us(t)
+            if world.imu_samples:
+                for sample in world.take_imu_samples():
+                    queued.append(stream_frame(sensor_inject, sensor_inject_payload(
+                        fw_us(sample.time_s), sample.gyro_dps, sample.accel_g), next_seq()))
+                    stats.imu_samples += 1
+                    stats.frames_out += 1
             if t + 1e-9 >= self._next_sample_s:
                 self._next_sample_s += sample_period_s
                 x, y, yaw, tilt = self._truth()
                 self._traj.append((t, x, y, yaw, tilt))
                 if s.send_position_fix:
-                    frames.append(stream_frame(MsgType.POSITION_FIX, position_fix_payload(now_us // 1000, x, y, yaw),
-                                               self._next_seq()))
+                    queued.append(stream_frame(MsgType.POSITION_FIX, position_fix_payload(now_us // 1000, x, y, yaw),
+                                               next_seq()))
                     stats.position_fixes += 1
-            target_us = self._fw_us(t + self._dt_s)
-            step_seq = self._next_seq()
-            frames.append(stream_frame(MsgType.TIME_STEP, _U32.pack((target_us - now_us) & 0xFFFFFFFF), step_seq,
-                                       step_flags))
-            stats.frames_out += len(frames)
-            out = fw.exchange(b"".join(frames))
-            if out:
-                self._take(out)
-            if s.ack_time_steps:
-                self._check_step_ack(step_seq)
-            elif fw.time_us != target_us:
-                self._lost_step()
+                    stats.frames_out += 1
+            target_us = fw_us(t + dt_s)
+            step_seq = next_seq()
+            queued.append(time_step_frame((target_us - now_us) & 0xFFFFFFFF, step_seq, step_flags))
+            stats.frames_out += 1
+            self._queued_target_us = target_us
+            if every_step:
+                data = b"".join(queued)
+                queued.clear()
+                self._exchange(data)
+                if s.ack_time_steps:
+                    self._check_step_ack(step_seq)
+                elif fw.time_us != target_us:
+                    self._lost_step()
+            elif (target_us - self._due_us) & 0xFFFFFFFF < 0x80000000:
+                self.deliver()  # this step reaches the firmware's due time: it must act before the physics
             world.step(1)
             stats.steps += 1
+        self.deliver()
 
     def _check_step_ack(self, seq: int) -> None:
         for i, (frame_seq, msg) in enumerate(self._answers):

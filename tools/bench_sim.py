@@ -6,11 +6,22 @@ Side by side, on the same robot model:
   bullet    stepSimulation() alone: the physics engine with the joint motors
             frozen at their last command, no servos, no IMU (for reference
             only: nothing holds the servos' torque and speed limits)
-  raw       raw stepping of the same model, the baseline of the target: the
-            same World stepped by World.step() with no controller, its joints
-            held in the standing pose by the same motor model (the XL-320
-            emulators: speed ramp, torque cap and derating, one batched
-            motor command per step) and its IMU; what any loop must pay
+  raw       raw stepping of the same model: the same World stepped by
+            World.step() with no controller, its joints held in the standing
+            pose by the same motor model (the XL-320 emulators: speed ramp,
+            torque cap and derating, one batched motor command per step) and
+            its IMU; what any loop must pay
+  replay    the baseline of the target: raw stepping of the same motion. The
+            servo commands the firmware gave in a recording fil run (every
+            control-table write, at its physics step) are written straight
+            into the emulated servos' tables, with no firmware, no bus bytes
+            and no link, and only World.step() is timed. The robot then
+            walks exactly the fil run's walk (checked: the trajectories
+            must be equal bit for bit), so the physics and the motor model
+            cost what they cost in the fil run, and the difference from fil
+            is the firmware loop alone. (A standing robot has fewer
+            contacts and a cheaper solve than a trotting one: raw would
+            charge the loop for the walk.)
   world+bus raw plus the firmware's bus traffic sent from Python (50 Hz
             sync write + sync read): the emulator's share of any controller
   fil       the in-process firmware loop (sim/fil.py) running `--mode`: the
@@ -109,6 +120,107 @@ def run_raw(args) -> Timing:
         n = round(args.duration / world.settings.sim_time_step_s)
         wall, cpu, _ = _timed(lambda: world.step(n))
     return Timing("raw", args.duration, wall, cpu)
+
+
+def _fil_session(args, world_step_hook=None):
+    """A FirmwareInTheLoop armed in args.mode, as run_fil runs it."""
+    from ciqr_host.link.messages import Mode
+    from ciqr_sim.damage import damage_case
+    from ciqr_sim.fil import FilSettings, FirmwareInTheLoop, damage_masks
+    from ciqr_sim.world import WorldSettings
+
+    fil = FirmwareInTheLoop(FilSettings(world=WorldSettings(robot=args.robot, damage=args.damage)))
+    legs, joints = damage_masks(damage_case(args.damage))
+    if legs or joints:
+        fil.set_damage(legs, joints)
+    fil.arm()
+    fil.set_mode(Mode[args.mode.upper()])
+    return fil
+
+
+def _writable_items():
+    from ciqr_sim.xl320 import CONTROL_TABLE
+
+    return [(item.address, item.size) for item in CONTROL_TABLE if item.writable]
+
+
+def _record_servo_writes(args):
+    """Run the fil loop once, untimed, and note every change of a writable
+    control-table item at the physics step before which the firmware made
+    it: {step: [(servo id, address, bytes)]}, the boot's under step -1;
+    also the trajectory, to check the replay against."""
+    from ciqr_sim.world import World, WorldSettings
+
+    items = _writable_items()
+    with World(WorldSettings(robot=args.robot, damage=args.damage)) as fresh:
+        last = {sv.servo_id: bytes(sv.memory) for sv in fresh.bus.servos}
+    writes: dict[int, list[tuple[int, int, bytes]]] = {}
+
+    def note(step: int, bus) -> None:
+        for sv in bus.servos:
+            now = bytes(sv.memory)
+            before = last[sv.servo_id]
+            if now != before:
+                changed = [(sv.servo_id, a, now[a:a + n]) for a, n in items if now[a:a + n] != before[a:a + n]]
+                if changed:
+                    writes.setdefault(step, []).extend(changed)
+                last[sv.servo_id] = now
+
+    fil = _fil_session(args)
+    try:
+        note(-1, fil.world.bus)
+        world_step, steps = fil.world.step, [0]
+
+        def recording_step(n=1):
+            for _ in range(n):
+                note(steps[0], fil.world.bus)
+                world_step(1)
+                steps[0] += 1
+
+        fil.world.step = recording_step
+        fil.run(args.duration)
+        return writes, fil.trajectory(), steps[0]
+    finally:
+        fil.close()
+
+
+def run_replay(args) -> Timing:
+    from ciqr_sim.fil import FilSettings
+    from ciqr_sim.world import World, WorldSettings
+
+    writes, fil_traj, n_steps = _record_servo_writes(args)
+    sample_period_s = 1.0 / FilSettings().sample_rate_hz
+    with World(WorldSettings(robot=args.robot, damage=args.damage)) as world:
+        servos = {sv.servo_id: sv for sv in world.bus.servos}
+
+        def apply(step: int) -> None:
+            for servo_id, address, data in writes.get(step, ()):
+                servos[servo_id].write(address, data)
+
+        apply(-1)
+        clock = time.process_time
+        changes = sorted(k for k in writes if k >= 0)
+        traj, next_sample_s, spent = [], 0.0, 0.0
+        step = 0
+        wall0 = time.perf_counter()
+        # Segments between the steps with writes (and the truth samples, to
+        # compare the walks); only World.step() is timed.
+        marks = iter(changes + [n_steps])
+        for mark in marks:
+            while step < mark:
+                t = world.time_s
+                if t + 1e-9 >= next_sample_s:
+                    next_sample_s += sample_period_s
+                    pos, orn = world.body_pose()
+                    traj.append((t, float(pos[0]), float(pos[1])))
+                t0 = clock()
+                world.step(1)
+                spent += clock() - t0
+                step += 1
+            apply(mark)
+        wall = time.perf_counter() - wall0
+    same = [tuple(r[:3]) for r in fil_traj.tolist()] == traj
+    return Timing("replay", args.duration, wall, spent, {"same_walk": float(same)})
 
 
 def run_world_bus(args) -> Timing:
@@ -231,8 +343,8 @@ def run_sil(args) -> Timing:
 
 
 #: name -> runner.
-RUNNERS: dict[str, Callable] = {"bullet": run_bullet, "raw": run_raw, "world+bus": run_world_bus,
-                                 "fil": run_fil, "sil": run_sil}
+RUNNERS: dict[str, Callable] = {"bullet": run_bullet, "raw": run_raw, "replay": run_replay,
+                                 "world+bus": run_world_bus, "fil": run_fil, "sil": run_sil}
 ALIASES = {"world": "raw"}  # the raw runner's former name
 #: The requirement: the in-process loop within this much of raw stepping.
 TARGET_OVER_RAW = 0.10
@@ -283,15 +395,17 @@ def main() -> int:
         print(f"  loop overhead over World.step inside the same run: "
               f"{100 * (per['exchange'] + per['bridge']) / per['world']:.1f} %  "
               f"({s['bus_writes_per_s']:.0f} bus writes/s, {s['link_frames_per_s']:.0f} link frames/s)")
-        for base in ("raw", "world+bus", "bullet"):
+        for base in ("replay", "raw", "world+bus", "bullet"):
             if base in results:
                 print(f"  fil takes {100 * (fil.cpu_s / results[base].cpu_s - 1):+.1f} % cpu time over {base}")
-        raw = results.get("raw")
-        if raw is not None:
-            over = fil.cpu_s / raw.cpu_s - 1
-            verdict = "met" if over <= TARGET_OVER_RAW else "NOT met"
-            print(f"  target (in-process loop within {100 * TARGET_OVER_RAW:.0f} % of raw stepping): {verdict} "
-                  f"(RTF cpu {fil.rtf_cpu:.2f} vs {raw.rtf_cpu:.2f})")
+        replay = results.get("replay")
+        if replay is not None:
+            if not replay.split_s.get("same_walk"):
+                print("  replay: the replayed walk differs from the fil run's: the baseline is not the same motion")
+            over = fil.cpu_s / replay.cpu_s - 1
+            verdict = "met" if over <= TARGET_OVER_RAW and replay.split_s.get("same_walk") else "NOT met"
+            print(f"  target (in-process loop within {100 * TARGET_OVER_RAW:.0f} % of raw stepping of the same walk, "
+                  f"replay): {verdict} (RTF cpu {fil.rtf_cpu:.2f} vs {replay.rtf_cpu:.2f})")
     sil = results.get("sil")
     if sil is not None:
         print(f"  sil: firmware process {1000 * sil.split_s['firmware_cpu'] / sil.sim_s:.1f} cpu ms per sim s "

@@ -8,7 +8,8 @@ from ciqr_host.core.fil import NO_RESET, Firmware, flash_size
 from ciqr_host.link.framing import FLAG_ACK_REQ, FrameDecoder, encode_frame
 from ciqr_host.link.messages import (Ack, EventCode, Mode, MsgType, PositionFix, PosSource, ResetReason,
                                      SensorInject, ServoFaultReason, TimeStep, decode_message)
-from ciqr_sim.fil import FirmwareLink, LockstepBusPort, position_fix_payload, sensor_inject_payload, stream_frame
+from ciqr_sim.fil import (FirmwareLink, LockstepBusPort, position_fix_payload, sensor_inject_payload, stream_frame,
+                          time_step_frame)
 from ciqr_sim.joint_backend import FirstOrderJoint
 from ciqr_sim.servo_bus import ServoBus
 from ciqr_sim.xl320 import Xl320Servo
@@ -105,6 +106,9 @@ def test_fil_fast_stream_frames_are_the_codec_s_encoding():
                                           (MsgType.SENSOR_INJECT, bytes(range(41)), 0xFFFF, 0),
                                           (MsgType.POSITION_FIX, b"\xff" * 300, 77, 0)):
         assert stream_frame(msg_type, payload, seq, flags) == encode_frame(msg_type, payload, seq, flags)
+    for advance_us, seq, flags in ((0, 0, 0), (4167, 1, 1), (4166, 0xFFFF, 0), (0xFFFFFFFF, 0x1234, 0)):
+        assert time_step_frame(advance_us, seq, flags) == encode_frame(MsgType.TIME_STEP, TimeStep(advance_us).encode(),
+                                                                       seq, flags)
 
 
 def test_fil_link_queue_takes_only_what_fits_and_exchange_delivers_everything():
@@ -184,3 +188,18 @@ def test_fil_no_reset_is_pending_after_boot():
     link, _ = booted()
     assert link.firmware.reset_pending == NO_RESET
     assert link.firmware.bus_baud == 1_000_000  # the XL-320 rate ctrl sets
+
+
+def test_fil_next_due_us_is_the_next_tick_and_moves_only_when_the_firmware_runs():
+    link, _ = booted()
+    fw = link.firmware
+    link.set_telemetry_rate(0)  # ticks only
+    rate = link.get_param("ctrl.rate_hz")
+    period_us = round(1e6 / rate)
+    assert fw.next_due_us == period_us
+    link.time_step(period_us - 1)  # just short of the tick: nothing ran
+    assert fw.next_due_us == period_us
+    link.time_step(1)  # the tick ran at its due time
+    assert fw.next_due_us == 2 * period_us
+    link.set_telemetry_rate(100)  # telemetry every 10 ms comes first now
+    assert fw.next_due_us == fw.time_us + 10_000

@@ -138,3 +138,38 @@ def test_fil_mud_heading_feedback_turns_the_robot_back_after_a_push():
     # The stretched-out fins settle back a little by themselves: the feedback
     # must take back clearly more of the push than the open loop does.
     assert pushed_fb - abs(end_fb) > pushed_open - abs(end_open) + 5.0
+
+
+def _stand_trot_kill_run(ack_time_steps):
+    """STAND, TROT and a servo killed mid-trot: ticks, telemetry, events and
+    the servo-fault path all happen. Returns the run and how many calls
+    into the firmware it took."""
+    with FirmwareInTheLoop(FilSettings(world=WorldSettings(damage="B"), ack_time_steps=ack_time_steps)) as fil:
+        calls = []
+        exchange = fil.firmware.exchange
+        fil.firmware.exchange = lambda data=b"": calls.append(len(data)) or exchange(data)
+        fil.arm()
+        fil.set_mode(Mode.STAND)
+        fil.run(0.3)
+        fil.set_mode(Mode.TROT)
+        fil.run(0.5)
+        fil.kill_servo(5)
+        fil.run(0.4)
+        run = (fil.trajectory().tobytes(), [(r.sim_time_s, r.msg) for r in fil.telemetry],
+               [(e.sim_time_s, e.msg) for e in fil.events], fil.firmware.time_us, fil.info())
+        return run, len(calls)
+
+
+def test_fil_next_event_delivery_is_the_run_of_delivering_every_step():
+    # The same frames, delivered at once every physics step (ACKed as the
+    # out-of-process loop does) or queued until the firmware's next due time:
+    # the same run, bit for bit, with several times fewer calls.
+    every_step, every_step_calls = _stand_trot_kill_run(ack_time_steps=True)
+    next_event, next_event_calls = _stand_trot_kill_run(ack_time_steps=False)
+    assert any(e.code == EventCode.SERVO_FAULT for _, e in every_step[2])
+    assert len(every_step[1]) >= 10
+    assert next_event[0] == every_step[0]
+    assert next_event[1] == every_step[1]
+    assert next_event[2] == every_step[2]
+    assert next_event[3:] == every_step[3:]
+    assert next_event_calls * 3 < every_step_calls

@@ -147,6 +147,22 @@ uint32_t fil_link_rx_dropped(const fil_t *f) { return opened(f) ? f->rx_dropped 
 
 uint32_t fil_time_us(const fil_t *f) { return opened(f) ? f->time_us : 0u; }
 
+uint32_t fil_next_due_us(const fil_t *f)
+{
+    if (!opened(f) || !f->booted) {
+        return 0u;
+    }
+    uint32_t next = ctrl_next_due_us(&f->ctrl);
+    if (f->wd_timeout_us != 0u) {
+        /* hal_time_advance() flags the expiry once the time is past it */
+        uint32_t expiry = f->wd_kick_us + f->wd_timeout_us + 1u;
+        if ((int32_t)(expiry - next) < 0) {
+            next = expiry;
+        }
+    }
+    return next;
+}
+
 uint32_t fil_bus_baud(const fil_t *f) { return opened(f) ? f->bus_baud : 0u; }
 
 int fil_reset_pending(const fil_t *f) { return opened(f) ? f->reset_pending : FIL_NO_RESET; }

@@ -45,7 +45,7 @@
 #include "ciqr_err.h"
 
 /** Version of this API (fil_api_version()); the Python binding checks it. */
-#define FIL_API_VERSION 1u
+#define FIL_API_VERSION 2u
 
 /** Bytes of the link's receive queue (host -> firmware). */
 #ifndef FIL_LINK_RX_BYTES
@@ -140,6 +140,18 @@ uint32_t fil_link_rx_dropped(const fil_t *f);
 
 /** Firmware time, microseconds since the last boot (hal_time_us()). */
 uint32_t fil_time_us(const fil_t *f);
+
+/**
+ * Firmware time (hal_time_us() clock) at which the firmware next has work of
+ * its own: its next control tick or telemetry frame, or the watchdog's
+ * expiry once started. Until then a TIME_STEP only moves the clock and
+ * nothing the firmware does depends on the physics, so a simulator may
+ * queue its stream frames (fil_link_push()) and run the firmware only for
+ * the step that reaches this time, with the same result as polling every
+ * step (sim/fil.py does). Changes only when the firmware runs. 0 for NULL
+ * or an instance not booted.
+ */
+uint32_t fil_next_due_us(const fil_t *f);
 
 /** The servo bus baud rate the firmware last set (hal_bus_set_baud()), 0 if never. */
 uint32_t fil_bus_baud(const fil_t *f);

@@ -25,7 +25,7 @@ from ..errors import CiqrError
 from ._lib import load_core
 
 #: fil.h FIL_API_VERSION this binding speaks.
-API_VERSION = 1
+API_VERSION = 2
 #: fil_reset_pending() when no reset is pending.
 NO_RESET = -1
 
@@ -48,6 +48,10 @@ class ServoBusPort(Protocol):
     def read(self, now_us: int, cap: int, idle_timeout_us: int) -> bytes:
         """Up to `cap` status bytes that reach the master, continuing the
         previous read, until the line is idle for `idle_timeout_us`."""
+
+    # A port implemented in C may also have c_bus_fn() -> (address of a
+    # fil_bus_fn, its user pointer): the firmware then calls it directly and
+    # no bus traffic crosses into Python (sim/native_bus.py's port does).
 
 
 class FirmwareReset(CiqrError):
@@ -75,6 +79,7 @@ def _core() -> ctypes.CDLL:
         "fil_exchange": ([vp, u8p, sz, vp, sz], sz),
         "fil_link_rx_dropped": ([vp], ctypes.c_uint32),
         "fil_time_us": ([vp], ctypes.c_uint32),
+        "fil_next_due_us": ([vp], ctypes.c_uint32),
         "fil_bus_baud": ([vp], ctypes.c_uint32),
         "fil_reset_pending": ([vp], ctypes.c_int),
         "fil_watchdog_timeout_ms": ([vp], ctypes.c_uint32),
@@ -126,8 +131,13 @@ class Firmware:
     def set_bus(self, bus: ServoBusPort | None) -> None:
         """Serve the firmware's servo bus with `bus` (None: nothing answers)."""
         self._bus = bus
+        native = getattr(bus, "c_bus_fn", None)
         if bus is None:
             self._lib.fil_set_bus(self._f, BUS_FN(), None)  # a NULL function pointer
+        elif native is not None:
+            address, user = native()
+            self._native_fn = BUS_FN(address)
+            self._lib.fil_set_bus(self._f, self._native_fn, user)
         else:
             self._lib.fil_set_bus(self._f, self._bus_fn, None)
 
@@ -219,6 +229,12 @@ class Firmware:
     def time_us(self) -> int:
         """Firmware time since its last boot (hal_time_us)."""
         return self._lib.fil_time_us(self._f)
+
+    @property
+    def next_due_us(self) -> int:
+        """Firmware time of its next own work (tick, telemetry, watchdog
+        expiry): until then a TIME_STEP only moves its clock (fil.h)."""
+        return self._lib.fil_next_due_us(self._f)
 
     @property
     def bus_baud(self) -> int:
