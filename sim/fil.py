@@ -399,10 +399,9 @@ class FirmwareLink:
         out = fw.exchange(data)
         if out:
             self._take(out)
-        due = getattr(fw, "next_due_us", None)
+        due = getattr(fw, "next_due_us", None)  # a stopped firmware is due at once: its reset is found there
         if due is not None:
-            # A reset stops the firmware: deliver the next step at once, so it is found there.
-            self._due_us = due if fw.reset_pending == NO_RESET else fw.time_us
+            self._due_us = due
 
     # hooks: what a received TELEMETRY or EVENT becomes
     def _on_telemetry(self, msg: Telemetry) -> None:
@@ -620,7 +619,7 @@ class FirmwareInTheLoop(FirmwareLink):
         dt_s = self._dt_s
         for _ in range(n):
             t = world.time_s
-            now_us = fw_us(t)
+            now_us = fw_us(t)  # (the last step's target_us, unless a boot came between)
             if world.imu_samples:
                 for sample in world.take_imu_samples():
                     queued.append(stream_frame(sensor_inject, sensor_inject_payload(

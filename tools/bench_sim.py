@@ -32,11 +32,11 @@ Side by side, on the same robot model:
 
 RTF = simulated seconds / seconds taken; "cpu" divides by this process's CPU
 time, which a loaded machine disturbs far less than the wall clock. Each
-runner is repeated and the fastest run kept. For the fil runner the time is
-also split into what World.step() took inside it, what the firmware exchange
-took (C code, ctypes, the bus callbacks and the servo emulator answering
-them), and the bridge's own Python (frames, truth, bookkeeping); the
-overhead of the loop is everything but World.step(), relative to it.
+runner is repeated and the fastest run kept. The fil runs are timed whole,
+as a study runs them; one more fil run, timed inside, splits the time into
+World.step(), the firmware exchange (C code, ctypes, the bus callbacks and
+the servo emulator answering them) and the bridge's own Python (frames,
+truth, bookkeeping, and that timing's own cost).
 
     CIQR_CORE_LIB=build/host/libciqr_core.so .venv/bin/python tools/bench_sim.py
     ... --duration 5 --repeat 1 --profile     # where the fil loop spends its time
@@ -260,23 +260,33 @@ def run_world_bus(args) -> Timing:
 
 
 def run_fil(args) -> Timing:
-    from ciqr_host.link.messages import Mode
-    from ciqr_sim.damage import damage_case
-    from ciqr_sim.fil import FilSettings, FirmwareInTheLoop, damage_masks
-    from ciqr_sim.world import WorldSettings
+    """The in-process loop as a study runs it: nothing wrapped or timed inside."""
+    fil = _fil_session(args)
+    try:
+        profiler = cProfile.Profile() if args.profile else None
+        if profiler:
+            profiler.enable()
+        wall, cpu, _ = _timed(lambda: fil.run(args.duration))
+        if profiler:
+            profiler.disable()
+            pstats.Stats(profiler, stream=sys.stderr).sort_stats("tottime").print_stats(25)
+        bus = fil.bus_port.stats
+        split = {"bus_writes_per_s": bus.writes / args.duration,
+                 "link_frames_per_s": fil.stats.frames_out / args.duration}
+    finally:
+        fil.close()
+    return Timing("fil", args.duration, wall, cpu, split)
 
-    settings = FilSettings(world=WorldSettings(robot=args.robot, damage=args.damage))
-    with FirmwareInTheLoop(settings) as fil:
-        legs, joints = damage_masks(damage_case(args.damage))
-        if legs or joints:
-            fil.set_damage(legs, joints)
-        fil.arm()
-        fil.set_mode(Mode[args.mode.upper()])
-        spent = {"world": 0.0, "exchange": 0.0}
+
+def fil_split(args) -> dict[str, float]:
+    """Where a fil run's CPU time goes, from one more run with World.step()
+    and the firmware exchange timed: seconds in each, and the rest (the
+    bridge's Python, plus this timing's own cost, ~1 us per call)."""
+    fil = _fil_session(args)
+    try:
+        spent = {"world": 0.0, "exchange": 0.0, "exchanges": 0}
         world_step, exchange = fil.world.step, fil.firmware.exchange
-
-        # CPU time, not wall: the split must not move with the machine's load.
-        clock = time.process_time
+        clock = time.process_time  # CPU time: the split must not move with the machine's load
 
         def timed_world_step(n=1):
             t = clock()
@@ -287,26 +297,15 @@ def run_fil(args) -> Timing:
             t = clock()
             out = exchange(data)
             spent["exchange"] += clock() - t
+            spent["exchanges"] += 1
             return out
 
         fil.world.step, fil.firmware.exchange = timed_world_step, timed_exchange
-
-        def go():
-            fil.run(args.duration)
-            return dict(spent)
-
-        if args.profile:
-            profiler = cProfile.Profile()
-            profiler.enable()
-        wall, cpu, split = _timed(go)
-        if args.profile:
-            profiler.disable()
-            pstats.Stats(profiler, stream=sys.stderr).sort_stats("tottime").print_stats(25)
-        split["bridge"] = cpu - split["world"] - split["exchange"]
-        bus = fil.bus_port.stats
-        split["bus_writes_per_s"] = bus.writes / args.duration
-        split["link_frames_per_s"] = fil.stats.frames_out / args.duration
-    return Timing("fil", args.duration, wall, cpu, split)
+        _, cpu, _ = _timed(lambda: fil.run(args.duration))
+        spent["bridge"] = cpu - spent["world"] - spent["exchange"]
+        return spent
+    finally:
+        fil.close()
 
 
 def run_sil(args) -> Timing:
@@ -389,12 +388,14 @@ def main() -> int:
     fil = results.get("fil")
     if fil is not None:
         s = fil.split_s
-        per = {k: 1000 * s[k] / fil.sim_s for k in ("world", "exchange", "bridge")}
-        print(f"  fil cpu time per simulated second: World.step {per['world']:.1f} ms, firmware exchange "
-              f"(C + bus emulator) {per['exchange']:.1f} ms, bridge {per['bridge']:.1f} ms")
-        print(f"  loop overhead over World.step inside the same run: "
+        split = fil_split(args)
+        per = {k: 1000 * split[k] / fil.sim_s for k in ("world", "exchange", "bridge")}
+        print(f"  fil cpu time per simulated second (one more run, timed inside): World.step {per['world']:.1f} ms, "
+              f"firmware exchange (C + bus emulator) {per['exchange']:.1f} ms, bridge {per['bridge']:.1f} ms")
+        print(f"  loop overhead over World.step inside that run: "
               f"{100 * (per['exchange'] + per['bridge']) / per['world']:.1f} %  "
-              f"({s['bus_writes_per_s']:.0f} bus writes/s, {s['link_frames_per_s']:.0f} link frames/s)")
+              f"({s['bus_writes_per_s']:.0f} bus writes/s, {s['link_frames_per_s']:.0f} link frames/s, "
+              f"{split['exchanges'] / fil.sim_s:.0f} calls into the firmware/s)")
         for base in ("replay", "raw", "world+bus", "bullet"):
             if base in results:
                 print(f"  fil takes {100 * (fil.cpu_s / results[base].cpu_s - 1):+.1f} % cpu time over {base}")

@@ -152,6 +152,9 @@ uint32_t fil_next_due_us(const fil_t *f)
     if (!opened(f) || !f->booted) {
         return 0u;
     }
+    if (f->reset_pending != FIL_NO_RESET) {
+        return f->time_us; /* stopped: the host should find out now */
+    }
     uint32_t next = ctrl_next_due_us(&f->ctrl);
     if (f->wd_timeout_us != 0u) {
         /* hal_time_advance() flags the expiry once the time is past it */

@@ -148,8 +148,9 @@ uint32_t fil_time_us(const fil_t *f);
  * nothing the firmware does depends on the physics, so a simulator may
  * queue its stream frames (fil_link_push()) and run the firmware only for
  * the step that reaches this time, with the same result as polling every
- * step (sim/fil.py does). Changes only when the firmware runs. 0 for NULL
- * or an instance not booted.
+ * step (sim/fil.py does). Changes only when the firmware runs. The present
+ * time while a reset is pending (a stopped firmware is due at once); 0 for
+ * NULL or an instance not booted.
  */
 uint32_t fil_next_due_us(const fil_t *f);
 
