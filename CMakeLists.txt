@@ -99,6 +99,20 @@ if(CIQR_SANITIZE)
     target_link_options(ciqr_core PRIVATE -fsanitize=address,undefined)
 endif()
 
+# The simulator's native code (sim/native, loaded by sim/native_bus.py): the
+# twin of its XL-320 emulator and the framing of the bridge's stream frames.
+# It depends on nothing in firmware/: it is what the firmware's own
+# Dynamixel master and link are checked against.
+file(GLOB _simbus_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/native/*.c)
+add_library(ciqr_simbus SHARED ${_simbus_srcs})
+target_compile_options(ciqr_simbus PRIVATE ${CIQR_C_WARNINGS})
+target_link_libraries(ciqr_simbus PRIVATE m)
+if(CIQR_SANITIZE)
+    target_compile_options(ciqr_simbus PRIVATE -fsanitize=address,undefined
+        -fno-sanitize-recover=all -fno-omit-frame-pointer)
+    target_link_options(ciqr_simbus PRIVATE -fsanitize=address,undefined)
+endif()
+
 # --- the firmware as a host program (POSIX port: link and bus on sockets/ptys)
 file(GLOB _posix_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/firmware/src/posix/*.c)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/firmware/src/posix/main.c AND NOT _has_ctrl EQUAL -1)

@@ -3,7 +3,7 @@
 #   make run     the main demonstration (see README)
 #   make test    everything CI checks: C unit tests under ASan/UBSan, the
 #                Cortex-M4F cross-build and its budget checks, the Python tests
-#   make bench   instruction counts of the hot calls and cross-built sizes
+#   make bench   instruction counts of the hot calls, cross-built sizes, link and simulator speed
 #
 # Each target installs what it needs first: Debian packages (as root) and a
 # virtual environment with the pinned Python packages of requirements.txt.
@@ -55,7 +55,7 @@ cross: deps venv
 	$(PY) tools/check_cross.py $(BUILD)/cortex-m4
 
 pytest: venv core board
-	CIQR_CORE_LIB=$(abspath $(BUILD))/host/libciqr_core.so CIQR_FW_POSIX=$(abspath $(BUILD))/host/ciqr_fw_posix \
+	CIQR_CORE_LIB=$(abspath $(BUILD))/host/libciqr_core.so CIQR_SIM_LIB=$(abspath $(BUILD))/host/libciqr_simbus.so CIQR_FW_POSIX=$(abspath $(BUILD))/host/ciqr_fw_posix \
 		$(PY) -m pytest -q tests/python
 
 test: unit cross budget pytest
@@ -65,12 +65,16 @@ test: unit cross budget pytest
 # then recovering with SLMIC (the firmware's own Q-learner learns in the loop).
 # Each run prints its numbers and writes trajectory.png and telemetry.csv.
 run: venv core
-	CIQR_CORE_LIB=$(abspath $(BUILD))/host/libciqr_core.so $(VENV)/bin/ciqr recover --method trot --case C --out out/run/trot
-	CIQR_CORE_LIB=$(abspath $(BUILD))/host/libciqr_core.so $(VENV)/bin/ciqr recover --method slmic --case C --out out/run/slmic
+	CIQR_CORE_LIB=$(abspath $(BUILD))/host/libciqr_core.so CIQR_SIM_LIB=$(abspath $(BUILD))/host/libciqr_simbus.so \
+		$(VENV)/bin/ciqr recover --method trot --case C --out out/run/trot
+	CIQR_CORE_LIB=$(abspath $(BUILD))/host/libciqr_core.so CIQR_SIM_LIB=$(abspath $(BUILD))/host/libciqr_simbus.so \
+		$(VENV)/bin/ciqr recover --method slmic --case C --out out/run/slmic
 
 bench: venv core cross
 	$(PY) tools/bench.py --build $(BUILD)
 	$(PY) tools/bench_link.py --firmware $(BUILD)/host/ciqr_fw_posix
+	CIQR_CORE_LIB=$(abspath $(BUILD))/host/libciqr_core.so CIQR_SIM_LIB=$(abspath $(BUILD))/host/libciqr_simbus.so \
+		CIQR_FW_POSIX=$(abspath $(BUILD))/host/ciqr_fw_posix $(PY) tools/bench_sim.py
 
 clean:
 	rm -rf $(BUILD)

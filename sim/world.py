@@ -1,6 +1,11 @@
 """The PyBullet world: a plane, the robot (ciqr or normal, any damage case),
 its servo bus and its IMU, stepped in lockstep at a fixed time step.
 
+The servos are emulated in Python (sim/xl320.py, sim/servo_bus.py: the
+reference, and the only one with bus noise) or by their bit-identical C twin
+(sim/native_bus.py), chosen by WorldSettings.servo_emulator; the physics
+sees the same motor commands either way.
+
 The world owns its BulletClient (DIRECT unless `gui` is set) and never touches
 pybullet's global state. Joint targets reach the joints only through the servo
 bus, as Protocol 2.0 bytes, exactly as the firmware's will.
@@ -8,8 +13,10 @@ bus, as Protocol 2.0 bytes, exactly as the firmware's will.
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import math
+import struct
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +36,7 @@ from .joint_backend import JointState, UnloadedJoint
 from ciqr_host.errors import CiqrError
 
 from .robot_model import RobotParams, joint_name, link_name, load_robot, write_urdf
+from .native_bus import NativeServoBus, native_available, native_unavailable_reason
 from .servo_bus import BusSettings, ServoBus
 from .xl320 import BAUD_RATES_BPS, ITEMS, Xl320Model, Xl320Servo
 
@@ -59,6 +67,9 @@ class WorldSettings:
     gui: bool = False
     imu: ImuSettings = field(default_factory=ImuSettings)
     bus: BusSettings = field(default_factory=BusSettings)
+    #: "python" (sim/xl320.py), "native" (its C twin, sim/native_bus.py: no
+    #: bus noise) or "auto": native when it is built and the bus is noiseless.
+    servo_emulator: str = "auto"
 
 
 class PyBulletJoints:
@@ -123,6 +134,102 @@ class PyBulletJoints:
         self._commands = [None] * len(self._commands)
 
 
+class NativePyBulletJoints:
+    """The world's servo joints for a NativeServoBus: the same Bullet calls as
+    PyBulletJoints, with the servo work in C. After every change to the
+    joints (a step, a reset) their states go to the bank at once, so the C
+    servos always sense the joints as they are now (PyBulletJoints reads
+    them at the first state() after the change: the same values). The
+    commands come back from C per step; which joints are in which control
+    mode changes rarely, so the index and gain lists are kept per layout."""
+
+    def __init__(self, client: BulletClient, body: int, indices: list[int]) -> None:
+        cid = client._client
+        self._get_states = functools.partial(pybullet.getJointStates, physicsClientId=cid)
+        self._control = functools.partial(pybullet.setJointMotorControlArray, physicsClientId=cid)
+        self._body = body
+        self._indices = list(indices)
+        self._bank = None
+
+    def initial_states(self) -> list[JointState]:
+        """The joints' states now, slot order (for the servos' power-on)."""
+        if not self._indices:
+            return []
+        return [JointState(q, v, t) for q, v, _, t in self._get_states(self._body, self._indices)]
+
+    def attach(self, bus: NativeServoBus) -> None:
+        """Serve `bus`, whose external joints are these, in this order."""
+        from .native_bus import _lib
+
+        lib = _lib()
+        n = len(self._indices)
+        if bus.external_count() != n:
+            raise CiqrError(f"the native bus has {bus.external_count()} external joints, the world {n}")
+        self._bank = bus.handle
+        self._bank_step, self._take, self._set_states = lib.xlb_step, lib.xlb_take_commands, lib.xlb_set_joint_states
+        self._params = []
+        out = (ctypes.c_double * 3)()
+        for slot in range(n):
+            lib.xlb_external_params(self._bank, slot, out)
+            self._params.append(tuple(out))  # friction, kp, kd
+        self._commands = (ctypes.c_double * max(1, 3 * n))()
+        self._commands_address = ctypes.addressof(self._commands)
+        self._states = (ctypes.c_double * max(1, 3 * n))()
+        self._states_address = ctypes.addressof(self._states)
+        self._pack_states = functools.partial(struct.Struct(f"{3 * n}d").pack_into, self._states, 0)
+        self._unpack = [struct.Struct(f"{3 * k}d").unpack_from for k in range(n + 1)]
+        self._layouts: dict[int, tuple] = {}
+
+    def sense(self) -> None:
+        """Hand the joints' present states to the bank."""
+        if self._indices:
+            q, v, _, t = zip(*self._get_states(self._body, self._indices))
+            self._pack_states(*q, *v, *t)
+            self._set_states(self._bank, self._states_address, len(self._indices))
+
+    def step_servos(self, dt_s: float) -> None:
+        """One control period of every servo, its commands sent to Bullet."""
+        layout = self._bank_step(self._bank, dt_s, self._commands_address)
+        if layout:
+            self._send(layout)
+
+    def flush(self) -> None:
+        """Send the commands given since the last flush; sense the joints again."""
+        layout = self._take(self._bank, self._commands_address)
+        if layout:
+            self._send(layout)
+        self.sense()
+
+    def _send(self, layout: int) -> None:
+        plan = self._layouts.get(layout)
+        if plan is None:
+            plan = self._layouts[layout] = self._plan(layout)
+        position, n, kp, kd, velocity = plan
+        if n:
+            c = self._unpack[n](self._commands)
+            self._control(self._body, position, pybullet.POSITION_CONTROL, targetPositions=c[:n],
+                          targetVelocities=c[n:2 * n], forces=c[2 * n:], positionGains=kp, velocityGains=kd)
+        if velocity:
+            self._control(self._body, velocity[0], pybullet.VELOCITY_CONTROL, targetVelocities=velocity[1],
+                          forces=velocity[2], velocityGains=velocity[3])
+
+    def _plan(self, layout: int) -> tuple:
+        """For one layout (pending mask << 32 | position mask): the position
+        group's indices and gains, and the velocity group's whole call (the
+        relax command, (VELOCITY_CONTROL, 0.0, 0.0, friction, 0.0, 1.0), is
+        fixed per joint)."""
+        pending, position = layout >> 32, layout & 0xFFFFFFFF
+        slots = range(len(self._indices))
+        pos = [k for k in slots if position >> k & 1]
+        vel = [k for k in slots if pending >> k & 1 and not position >> k & 1]
+        velocity = None
+        if vel:
+            velocity = ([self._indices[k] for k in vel], [0.0] * len(vel), [self._params[k][0] for k in vel],
+                        [1.0] * len(vel))
+        return ([self._indices[k] for k in pos], len(pos), [self._params[k][1] for k in pos],
+                [self._params[k][2] for k in pos], velocity)
+
+
 class PyBulletJoint:
     """A servo's joint in the world: Bullet's position motor with a torque cap
     (one member of the world's PyBulletJoints)."""
@@ -150,6 +257,30 @@ class PyBulletJoint:
         pass  # the world steps the physics
 
 
+def _require_display() -> None:
+    """Fail with one line when PyBullet's GUI could not reach an X server: it
+    prints "cannot connect to X server" and exit(1)s the whole process then,
+    with no exception and no clean-up."""
+    import ctypes
+    import os
+
+    display = os.environ.get("DISPLAY")
+    if not display:
+        raise CiqrError("--gui needs a display: DISPLAY is not set (run under xvfb-run for a virtual one)")
+    try:
+        xlib = ctypes.CDLL("libX11.so.6")  # what PyBullet's GUI loads
+    except OSError:
+        raise CiqrError("--gui needs the X11 client library libX11.so.6 (Debian: libx11-6)") from None
+    xlib.XOpenDisplay.restype = ctypes.c_void_p
+    xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = xlib.XOpenDisplay(None)
+    if not handle:
+        raise CiqrError(f"--gui needs a display: cannot connect to the X server at DISPLAY={display} "
+                        f"(run under xvfb-run for a virtual one)")
+    xlib.XCloseDisplay(handle)
+
+
 class World:
     """One simulated robot on a plane."""
 
@@ -159,11 +290,18 @@ class World:
         if s.servo_baud_rate_bps not in baud_codes:
             raise CiqrError(f"the XL-320 cannot run at {s.servo_baud_rate_bps} bps: "
                             f"choose one of {', '.join(map(str, baud_codes))}")
+        emulator = _servo_emulator(s)  # before anything is built: a refusal leaves nothing open
         self.params: RobotParams = load_robot(s.robot)
         self.damage: DamageCase = damage_case(s.damage)
+        if s.gui:
+            _require_display()
         self._files = tempfile.TemporaryDirectory(prefix="ciqr_sim_")
         with c_stdout_silenced():
-            self.client = BulletClient(connection_mode=pybullet.GUI if s.gui else pybullet.DIRECT)
+            try:
+                self.client = BulletClient(connection_mode=pybullet.GUI if s.gui else pybullet.DIRECT)
+            except pybullet.error as exc:  # e.g. a second GUI in one process
+                self._files.cleanup()
+                raise CiqrError(f"cannot connect to PyBullet: {exc}") from None
         c = self.client
         c.setTimeStep(s.sim_time_step_s)
         c.setPhysicsEngineParameter(numSolverIterations=s.solver_iterations, deterministicOverlappingPairs=1)
@@ -186,23 +324,12 @@ class World:
             center_tick=self.params.servo.center_tick,
             supply_voltage_v=self.params.servo.supply_voltage_v)
         self.servo_model = model
-        servos = []
-        self.joints = PyBulletJoints(c, self.robot)
-        for leg in range(NUM_LEGS):
-            if not self.damage.has_leg(leg):
-                continue
-            for j in range(JOINTS_PER_LEG):
-                index = self.joint_index.get((leg, j))
-                if index is None:  # lost link3: the knee servo turns nothing
-                    backend = UnloadedJoint(math.radians(s.initial_pose_deg[j]))
-                else:
-                    backend = PyBulletJoint(self.joints, index, model.backdrive_friction_nm,
-                                            s.motor_position_gain, s.motor_velocity_gain)
-                    backend.relax()
-                servo = Xl320Servo(servo_id(leg, j), backend, model)
-                servo.memory[ITEMS["baud_rate"].address] = baud_codes[s.servo_baud_rate_bps]
-                servos.append(servo)
-        self.bus = ServoBus(servos, s.bus)
+        #: The servo emulator in use: "python" or "native".
+        self.servo_emulator = emulator
+        if self.servo_emulator == "native":
+            self._build_native_bus(model, baud_codes[s.servo_baud_rate_bps])
+        else:
+            self._build_python_bus(model, baud_codes[s.servo_baud_rate_bps])
         cid = c._client
         self._step_simulation = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
         self._get_base_pose = functools.partial(pybullet.getBasePositionAndOrientation, physicsClientId=cid)
@@ -215,6 +342,46 @@ class World:
         self._feed_imu()
 
     # ------------------------------------------------------------- building
+    def _servo_slots(self):
+        """(servo ID, PyBullet joint index or None, joint number) in bus order."""
+        for leg in range(NUM_LEGS):
+            if not self.damage.has_leg(leg):
+                continue
+            for j in range(JOINTS_PER_LEG):
+                yield servo_id(leg, j), self.joint_index.get((leg, j)), j
+
+    def _build_python_bus(self, model: Xl320Model, baud_code: int) -> None:
+        s = self.settings
+        servos = []
+        self.joints = PyBulletJoints(self.client, self.robot)
+        for sid, index, j in self._servo_slots():
+            if index is None:  # lost link3: the knee servo turns nothing
+                backend = UnloadedJoint(math.radians(s.initial_pose_deg[j]))
+            else:
+                backend = PyBulletJoint(self.joints, index, model.backdrive_friction_nm,
+                                        s.motor_position_gain, s.motor_velocity_gain)
+                backend.relax()
+            servo = Xl320Servo(sid, backend, model)
+            servo.memory[ITEMS["baud_rate"].address] = baud_code
+            servos.append(servo)
+        self.bus = ServoBus(servos, s.bus)
+
+    def _build_native_bus(self, model: Xl320Model, baud_code: int) -> None:
+        s = self.settings
+        slots = list(self._servo_slots())
+        self.joints = NativePyBulletJoints(self.client, self.robot,
+                                           [index for _, index, _ in slots if index is not None])
+        states = iter(self.joints.initial_states())
+        self.bus = bus = NativeServoBus(s.bus)
+        for sid, index, j in slots:
+            if index is None:  # lost link3: the knee servo turns nothing
+                servo = bus.add_unloaded(sid, model, math.radians(s.initial_pose_deg[j]))
+            else:
+                servo = bus.add_external(sid, model, model.backdrive_friction_nm, s.motor_position_gain,
+                                         s.motor_velocity_gain, next(states))
+            servo.memory[ITEMS["baud_rate"].address] = baud_code
+        self.joints.attach(bus)
+
     def _index_links_and_joints(self) -> None:
         c = self.client
         by_joint = {}
@@ -258,6 +425,16 @@ class World:
     def step(self, n: int = 1) -> None:
         """Advance `n` physics steps: servos sense and drive, physics, IMU."""
         dt = self.settings.sim_time_step_s
+        if self.servo_emulator == "native":
+            step_servos, step_simulation, sense, feed_imu = self.joints.step_servos, self._step_simulation, \
+                self.joints.sense, self._feed_imu
+            for _ in range(n):
+                step_servos(dt)
+                step_simulation()
+                sense()  # the joints as they now are, for the next update and any bus traffic before it
+                self.time_s += dt
+                feed_imu()
+            return
         update, flush, step_simulation, feed_imu = self.bus.update, self.joints.flush, self._step_simulation, \
             self._feed_imu
         for _ in range(n):
@@ -297,11 +474,14 @@ class World:
         Bullet reports the base's centre-of-mass frame; the body frame is the
         URDF base frame, one fixed transform away.
         """
-        c = self.client
-        com_pos, com_orn = c.getBasePositionAndOrientation(self.robot)
-        inv_pos, inv_orn = c.invertTransform(*self._inertial_offset())
-        pos, orn = c.multiplyTransforms(com_pos, com_orn, inv_pos, inv_orn)
+        pos, orn = self.body_pose_tuples()
         return np.array(pos), np.array(orn)
+
+    def body_pose_tuples(self) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+        """body_pose() as plain tuples, the same floats in a third of the time
+        (the bridges take the truth with it 50 times a simulated second)."""
+        com_pos, com_orn = self._get_base_pose(self.robot)
+        return self._multiply_transforms(com_pos, com_orn, *self._com_to_body)
 
     def set_body_pose(self, position_m, orientation_xyzw) -> None:
         """Put the body frame at a pose (velocities untouched)."""
@@ -380,6 +560,7 @@ class World:
         self.bus_transact(dxl.build_instruction(dxl.BROADCAST_ID, dxl.INST_SYNC_WRITE, bytes(params)))
 
     def close(self) -> None:
+
         """Disconnect from the physics server and remove the generated files."""
         if self.client is not None:
             self.client.disconnect()
@@ -391,3 +572,21 @@ class World:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _servo_emulator(settings: WorldSettings) -> str:
+    """The emulator WorldSettings.servo_emulator asks for: "python" or "native"."""
+    choice = settings.servo_emulator
+    noisy = settings.bus.noise_byte_error_probability > 0.0
+    if choice == "python":
+        return "python"
+    if choice == "native":
+        if noisy:
+            raise CiqrError("servo_emulator='native' has no bus noise: use 'python' or 'auto' with "
+                            f"noise_byte_error_probability {settings.bus.noise_byte_error_probability}")
+        if not native_available():
+            raise CiqrError(f"servo_emulator='native': {native_unavailable_reason()}")
+        return "native"
+    if choice == "auto":
+        return "native" if not noisy and native_available() else "python"
+    raise CiqrError(f"servo_emulator {choice!r}: choose 'python', 'native' or 'auto'")
