@@ -8,6 +8,10 @@ packages=(
     libgtest-dev googletest nlohmann-json3-dev
     gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi
     valgrind qemu-system-arm
+    # `ciqr sim --gui` headless (tests/python/test_sim_gui.py): a virtual X
+    # server, xauth for xvfb-run (only recommended by xvfb), Mesa's GLX and
+    # its software renderer for PyBullet's OpenGL window.
+    xvfb xauth libgl1-mesa-dri libglx-mesa0
 )
 
 missing=()

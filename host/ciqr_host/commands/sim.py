@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import io
+import os
 import sys
 
 import click
@@ -9,6 +13,33 @@ import click
 from ..errors import CiqrError
 
 DAMAGE_CHOICES = ["none", "A", "B", "C", "D", "lost1", "lost2", "lost3"]
+
+
+@contextlib.contextmanager
+def _gui_chatter_to_stderr(gui: bool):
+    """With --gui, file descriptor 1 goes to stderr while the command runs and
+    sys.stdout to the real stdout: PyBullet's GUI threads printf there whenever
+    they like ("ven = Mesa/X.org" at their first frames, thread chatter at
+    disconnect), which would come before this command's first line."""
+    try:
+        real_fd = sys.stdout.fileno() if gui else None
+    except (AttributeError, ValueError, io.UnsupportedOperation):  # not a file (click's CliRunner)
+        real_fd = None
+    if real_fd != 1:
+        yield
+        return
+    sys.stdout.flush()
+    saved_fd, saved_stdout = os.dup(1), sys.stdout
+    os.dup2(2, 1)
+    sys.stdout = open(saved_fd, "w", buffering=1, encoding=saved_stdout.encoding, closefd=False)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stdout = saved_stdout
+        ctypes.CDLL(None).fflush(None)
+        os.dup2(saved_fd, 1)
+        os.close(saved_fd)
 
 
 @click.group()
@@ -33,10 +64,15 @@ def bus(case: str, robot: str, baud: int, gui: bool) -> None:
     Dynamixel Wizard (Protocol 2.0) to ping, read and move servos 1-12 while
     the physics runs in real time. Ctrl-C stops.
     """
-    from ciqr_sim.pty_bus import PtyServoBus
     from ciqr_sim.world import World, WorldSettings
 
-    world = World(WorldSettings(robot=robot, damage=case, servo_baud_rate_bps=baud, gui=gui))
+    with _gui_chatter_to_stderr(gui):
+        _serve_bus(World(WorldSettings(robot=robot, damage=case, servo_baud_rate_bps=baud, gui=gui)), baud)
+
+
+def _serve_bus(world, baud: int) -> None:
+    from ciqr_sim.pty_bus import PtyServoBus
+
     try:
         with PtyServoBus(world) as server:
             click.echo(server.path)
@@ -91,21 +127,22 @@ def serve(case: str, robot: str, gui: bool, tcp_port: int, seed: int, rate: floa
                                                bus=BusSettings(noise_seed=seed)),
                            firmware=firmware, flash_path=flash_path)
     stopping = []
-    previous = signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
-    try:
-        server = SilServer(settings, port=tcp_port, rate=rate)
-    except OSError as exc:
-        raise CiqrError(f"cannot serve the simulated robot: {exc}") from None
-    try:
-        click.echo(server.url)
-        sys.stdout.flush()
-        click.echo(f"robot {server.world.params.name}, case {server.world.damage.name}, firmware "
-                   f"{server.firmware.program} (pid {server.firmware.proc.pid}); Ctrl-C stops", err=True)
+    with _gui_chatter_to_stderr(gui):
+        previous = signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
         try:
-            server.serve(stop=lambda: bool(stopping))
-        except KeyboardInterrupt:
-            pass
-        click.echo("stopped", err=True)
-    finally:
-        server.close()
-        signal.signal(signal.SIGTERM, previous)
+            server = SilServer(settings, port=tcp_port, rate=rate)
+        except OSError as exc:
+            raise CiqrError(f"cannot serve the simulated robot: {exc}") from None
+        try:
+            click.echo(server.url)
+            sys.stdout.flush()
+            click.echo(f"robot {server.world.params.name}, case {server.world.damage.name}, firmware "
+                       f"{server.firmware.program} (pid {server.firmware.proc.pid}); Ctrl-C stops", err=True)
+            try:
+                server.serve(stop=lambda: bool(stopping))
+            except KeyboardInterrupt:
+                pass
+            click.echo("stopped", err=True)
+        finally:
+            server.close()
+            signal.signal(signal.SIGTERM, previous)
