@@ -71,6 +71,7 @@ from ciqr_host.link.messages import (PARAM_BY_NAME, Ack, Arm, DamageSet, Disarm,
 
 from . import dxl_protocol as dxl
 from .damage import JOINTS_PER_LEG
+from .native_bus import NativeFrameEncoder, NativeLockstepPort, NativeServoBus, native_available
 from .servo_bus import ServoBus
 from .world import World, WorldSettings
 from .xl320 import ITEMS
@@ -109,15 +110,45 @@ def stream_frame(msg_type: int, payload: bytes, seq: int, flags: int = 0) -> byt
     return (_cobs_short(raw) if len(raw) < 254 else cobs_encode(raw)) + b"\x00"
 
 
-_TIME_STEP_RAW = struct.Struct("<BBBHI")  # the frame header, then TIME_STEP's advance_us
+# The queue of a lockstep step holds records, not frames: one length byte,
+# then the raw message (header, payload); encode_records() frames a whole
+# delivery in one go (in C when the simulator's native library is built).
+_TIME_STEP_RECORD = struct.Struct("<BBBBHI")  # 9: header, advance_us
+_SENSOR_INJECT_RECORD = struct.Struct("<BBBBHIB9f")  # 46: header, SENSOR_INJECT as sensor_inject_payload()
+_POSITION_FIX_RECORD = struct.Struct("<BBBBHIfffBBB")  # 24: header, POSITION_FIX as position_fix_payload()
 
 
-def time_step_frame(advance_us: int, seq: int, flags: int = 0) -> bytes:
-    """stream_frame(MsgType.TIME_STEP, advance_us as u32, seq, flags) in one
-    pack: one goes out per physics step."""
-    raw = _TIME_STEP_RAW.pack(PROTOCOL_VERSION, MsgType.TIME_STEP.value, flags, seq, advance_us)
-    raw += crc16(raw).to_bytes(2, "little")
-    return _cobs_short(raw) + b"\x00"
+def time_step_record(seq: int, flags: int, advance_us: int) -> bytes:
+    """The record of a TIME_STEP frame."""
+    return _TIME_STEP_RECORD.pack(9, PROTOCOL_VERSION, MsgType.TIME_STEP.value, flags, seq, advance_us)
+
+
+def sensor_inject_record(seq: int, time_us: int, gyro_dps, accel_g) -> bytes:
+    """The record of a SENSOR_INJECT frame of sensor_inject_payload()."""
+    return _SENSOR_INJECT_RECORD.pack(46, PROTOCOL_VERSION, MsgType.SENSOR_INJECT.value, 0, seq, time_us & 0xFFFFFFFF,
+                                      0, gyro_dps[0], gyro_dps[1], gyro_dps[2], accel_g[0], accel_g[1], accel_g[2],
+                                      0.0, 0.0, 0.0)
+
+
+def position_fix_record(seq: int, time_ms: int, x_m: float, y_m: float, heading_deg: float) -> bytes:
+    """The record of a POSITION_FIX frame of position_fix_payload()."""
+    return _POSITION_FIX_RECORD.pack(24, PROTOCOL_VERSION, MsgType.POSITION_FIX.value, 0, seq, time_ms & 0xFFFFFFFF,
+                                     x_m, y_m, heading_deg, 100, PosSource.SIMULATOR, 1)
+
+
+def encode_records(records: bytes) -> bytes:
+    """The frames of a batch of records (Python; NativeFrameEncoder is its twin)."""
+    out = []
+    i, end = 0, len(records)
+    while i < end:
+        n = records[i]
+        raw = records[i + 1:i + 1 + n]
+        if n < 5 or len(raw) < n:
+            raise CiqrError("malformed link records")
+        raw += crc16(raw).to_bytes(2, "little")
+        out.append((_cobs_short(raw) if len(raw) < 254 else cobs_encode(raw)) + b"\x00")
+        i += 1 + n
+    return b"".join(out)
 
 
 def position_fix_payload(time_ms: int, x_m: float, y_m: float, heading_deg: float) -> bytes:
@@ -265,6 +296,14 @@ class LockstepBusPort:
         return bytes(out)
 
 
+def lockstep_port(bus):
+    """The master's end of `bus` in firmware time: for a native bus its C
+    port, whose function the firmware calls directly (no Python on the bus)."""
+    if isinstance(bus, NativeServoBus):
+        return NativeLockstepPort(bus)
+    return LockstepBusPort(bus)
+
+
 # ------------------------------------------------------------------ the bridge
 
 
@@ -327,7 +366,7 @@ class FilStats:
 
 def _yaw_tilt_deg(q_xyzw) -> tuple[float, float]:
     """Yaw (Z-Y-X, CCW from +x) and tilt (body up axis from the vertical) of a quaternion."""
-    x, y, z, w = (float(v) for v in q_xyzw)
+    x, y, z, w = q_xyzw
     yaw = math.degrees(math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
     up_z = 1.0 - 2.0 * (x * x + y * y)
     return yaw, math.degrees(math.acos(max(-1.0, min(1.0, up_z))))
@@ -349,8 +388,10 @@ class FirmwareLink:
         self._seq = 0
         self._answers: list[tuple[int, Message]] = []
         self._param_types: dict[str, int] = {}
-        #: Stream frames not delivered yet (next-event delivery, FirmwareInTheLoop.step).
+        #: Stream messages not delivered yet, as records (next-event delivery,
+        #: FirmwareInTheLoop.step), and what frames them.
         self._queued: list[bytes] = []
+        self._encode_records = NativeFrameEncoder() if native_available() else encode_records
         self._queued_target_us = 0  # firmware time once they are delivered
         self._due_us = 0  # the firmware's next due time, as of the last call into it
 
@@ -379,7 +420,7 @@ class FirmwareLink:
         """Frames (already encoded) to the firmware, after any queued ones;
         what it answers is sorted."""
         if self._queued:
-            data = b"".join(self._queued) + data
+            data = self._encode_records(b"".join(self._queued)) + data
             self._queued.clear()
         self._exchange(data)
 
@@ -388,7 +429,7 @@ class FirmwareLink:
         the module docstring) and check that its clock arrived."""
         if not self._queued:
             return
-        data = b"".join(self._queued)
+        data = self._encode_records(b"".join(self._queued))
         self._queued.clear()
         self._exchange(data)
         if self.firmware.time_us != self._queued_target_us:
@@ -544,7 +585,7 @@ class FirmwareInTheLoop(FirmwareLink):
         self.world = World(s.world)
         try:
             self._dt_s = s.world.sim_time_step_s
-            self.bus_port = LockstepBusPort(self.world.bus)
+            self.bus_port = lockstep_port(self.world.bus)
             super().__init__(Firmware(self.bus_port, s.flash_image))
             self.telemetry: list[TelemetryRecord] = []
             self.events: list[EventRecord] = []
@@ -614,45 +655,56 @@ class FirmwareInTheLoop(FirmwareLink):
         sample_period_s = 1.0 / s.sample_rate_hz if s.sample_rate_hz > 0 else math.inf
         step_flags = FLAG_ACK_REQ if s.ack_time_steps else 0
         every_step = s.ack_time_steps or not hasattr(fw, "next_due_us")
-        queued, fw_us, next_seq = self._queued, self._fw_us, self._next_seq
-        sensor_inject = MsgType.SENSOR_INJECT.value
-        dt_s = self._dt_s
-        for _ in range(n):
-            t = world.time_s
-            now_us = fw_us(t)  # (the last step's target_us, unless a boot came between)
-            if world.imu_samples:
-                for sample in world.take_imu_samples():
-                    queued.append(stream_frame(sensor_inject, sensor_inject_payload(
-                        fw_us(sample.time_s), sample.gyro_dps, sample.accel_g), next_seq()))
-                    stats.imu_samples += 1
-                    stats.frames_out += 1
-            if t + 1e-9 >= self._next_sample_s:
-                self._next_sample_s += sample_period_s
-                x, y, yaw, tilt = self._truth()
-                self._traj.append((t, x, y, yaw, tilt))
-                if s.send_position_fix:
-                    queued.append(stream_frame(MsgType.POSITION_FIX, position_fix_payload(now_us // 1000, x, y, yaw),
-                                               next_seq()))
-                    stats.position_fixes += 1
-                    stats.frames_out += 1
-            target_us = fw_us(t + dt_s)
-            step_seq = next_seq()
-            queued.append(time_step_frame((target_us - now_us) & 0xFFFFFFFF, step_seq, step_flags))
-            stats.frames_out += 1
-            self._queued_target_us = target_us
-            if every_step:
-                data = b"".join(queued)
-                queued.clear()
-                self._exchange(data)
-                if s.ack_time_steps:
-                    self._check_step_ack(step_seq)
-                elif fw.time_us != target_us:
-                    self._lost_step()
-            elif (target_us - self._due_us) & 0xFFFFFFFF < 0x80000000:
-                self.deliver()  # this step reaches the firmware's due time: it must act before the physics
-            world.step(1)
-            stats.steps += 1
-        self.deliver()
+        # This loop runs 240 times per simulated second: what it touches is
+        # in locals, and the counters go back to self in the `finally`.
+        queued, world_step, deliver = self._queued, world.step, self.deliver
+        dt_s, boot_s, send_fix = self._dt_s, self._boot_sim_s, s.send_position_fix
+        next_sample_s, seq = self._next_sample_s, self._seq
+        steps = imu_samples = fixes = time_steps = 0
+        now_us = round((world.time_s - boot_s) * 1e6) & 0xFFFFFFFF  # _fw_us(t)
+        try:
+            for _ in range(n):
+                t = world.time_s
+                if world.imu_samples:
+                    for sample in world.take_imu_samples():
+                        seq = (seq + 1) & 0xFFFF
+                        queued.append(sensor_inject_record(seq, round((sample.time_s - boot_s) * 1e6),
+                                                           sample.gyro_dps, sample.accel_g))
+                        imu_samples += 1
+                if t + 1e-9 >= next_sample_s:
+                    next_sample_s += sample_period_s
+                    x, y, yaw, tilt = self._truth()
+                    self._traj.append((t, x, y, yaw, tilt))
+                    if send_fix:
+                        seq = (seq + 1) & 0xFFFF
+                        queued.append(position_fix_record(seq, now_us // 1000, x, y, yaw))
+                        fixes += 1
+                target_us = round((t + dt_s - boot_s) * 1e6) & 0xFFFFFFFF  # _fw_us(t + dt_s)
+                seq = (seq + 1) & 0xFFFF
+                queued.append(time_step_record(seq, step_flags, (target_us - now_us) & 0xFFFFFFFF))
+                time_steps += 1
+                self._queued_target_us = target_us
+                if every_step:
+                    self._seq = seq
+                    data = self._encode_records(b"".join(queued))
+                    queued.clear()
+                    self._exchange(data)
+                    if s.ack_time_steps:
+                        self._check_step_ack(seq)
+                    elif fw.time_us != target_us:
+                        self._lost_step()
+                elif (target_us - self._due_us) & 0xFFFFFFFF < 0x80000000:
+                    deliver()  # this step reaches the firmware's due time: it must act before the physics
+                world_step(1)
+                steps += 1
+                now_us = target_us  # world.time_s is now t + dt_s
+        finally:
+            self._seq, self._next_sample_s = seq, next_sample_s
+            stats.steps += steps
+            stats.imu_samples += imu_samples
+            stats.position_fixes += fixes
+            stats.frames_out += imu_samples + fixes + time_steps
+        deliver()
 
     def _check_step_ack(self, seq: int) -> None:
         for i, (frame_seq, msg) in enumerate(self._answers):
@@ -671,11 +723,11 @@ class FirmwareInTheLoop(FirmwareLink):
         return self._truth()[3]
 
     def _truth(self) -> tuple[float, float, float, float]:
-        key = self.stats.steps  # computed once per physics step
+        key = self.world.time_s  # computed once per physics step
         if self._pose_cache is None or self._pose_cache[0] != key:
-            pos, orn = self.world.body_pose()
+            pos, orn = self.world.body_pose_tuples()
             yaw, tilt = _yaw_tilt_deg(orn)
-            self._pose_cache = (key, float(pos[0]), float(pos[1]), yaw, tilt)
+            self._pose_cache = (key, pos[0], pos[1], yaw, tilt)
         return self._pose_cache[1:]
 
     def trajectory(self) -> np.ndarray:

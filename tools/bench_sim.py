@@ -32,7 +32,7 @@ Side by side, on the same robot model:
 
 RTF = simulated seconds / seconds taken; "cpu" divides by this process's CPU
 time, which a loaded machine disturbs far less than the wall clock. Each
-runner is repeated and the fastest run kept. The fil runs are timed whole,
+runner runs once per round, round robin, and its fastest run is kept. The fil runs are timed whole,
 as a study runs them; one more fil run, timed inside, splits the time into
 World.step(), the firmware exchange (C code, ctypes, the bus callbacks and
 the servo emulator answering them) and the bridge's own Python (frames,
@@ -190,12 +190,16 @@ def run_replay(args) -> Timing:
 
     writes, fil_traj, n_steps = _record_servo_writes(args)
     sample_period_s = 1.0 / FilSettings().sample_rate_hz
-    with World(WorldSettings(robot=args.robot, damage=args.damage)) as world:
-        servos = {sv.servo_id: sv for sv in world.bus.servos}
+    from ciqr_sim import dxl_protocol as dxl
 
+    with World(WorldSettings(robot=args.robot, damage=args.damage)) as world:
         def apply(step: int) -> None:
+            # As one Write instruction per item, on the bus but untimed: the
+            # servo takes it through the same write path as the firmware's.
             for servo_id, address, data in writes.get(step, ()):
-                servos[servo_id].write(address, data)
+                world.bus.write(dxl.build_instruction(servo_id, dxl.INST_WRITE,
+                                                      bytes([address & 0xFF, address >> 8]) + data), world.time_s)
+            world.bus.read(None)
 
         apply(-1)
         clock = time.process_time
@@ -228,13 +232,13 @@ def run_world_bus(args) -> Timing:
     Python (50 Hz: a sync write of the goals, a sync read of 14 bytes): what
     the servo emulator costs any controller, before the firmware's own."""
     from ciqr_sim import dxl_protocol as dxl
-    from ciqr_sim.fil import LockstepBusPort
+    from ciqr_sim.fil import lockstep_port
     from ciqr_sim.world import World, WorldSettings
     from ciqr_sim.xl320 import ITEMS
 
     with World(WorldSettings(robot=args.robot, damage=args.damage)) as world:
         _stand(world)
-        port = LockstepBusPort(world.bus, origin_s=0.0)
+        port = lockstep_port(world.bus)
         ids = sorted(s.servo_id for s in world.bus.servos)
         goal = ITEMS["goal_position"].address
         write = dxl.build_instruction(dxl.BROADCAST_ID, dxl.INST_SYNC_WRITE, bytes(
@@ -350,15 +354,11 @@ TARGET_OVER_RAW = 0.10
 SLOTS = ("sil",)
 
 
-def best_of(runner, args) -> Timing:
-    runs = [runner(args) for _ in range(args.repeat)]
-    return min(runs, key=lambda t: t.cpu_s)
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run (default 20)")
-    parser.add_argument("--repeat", type=int, default=3, help="runs per runner, the fastest kept (default 3)")
+    parser.add_argument("--repeat", type=int, default=5, help="rounds of every runner, the fastest of each kept "
+                                                                "(default 5)")
     parser.add_argument("--robot", default="ciqr", help="ciqr, normal or a robot .toml")
     parser.add_argument("--damage", default="none", help="damage case (default none)")
     parser.add_argument("--mode", default="trot", help="firmware mode of the fil run (default trot)")
@@ -370,11 +370,15 @@ def main() -> int:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
 
     names = [ALIASES.get(n.strip(), n.strip()) for n in args.only.split(",") if n.strip()]
+    names = [n for n in names if n in RUNNERS]
+    # Round robin: a slow spell of the machine (a neighbour on the host)
+    # then hits every runner's round, not all of one runner's repeats.
     results: dict[str, Timing] = {}
-    for name in names:
-        if name in SLOTS and name not in RUNNERS:
-            continue
-        results[name] = best_of(RUNNERS[name], args)
+    for _ in range(args.repeat):
+        for name in names:
+            t = RUNNERS[name](args)
+            if name not in results or t.cpu_s < results[name].cpu_s:
+                results[name] = t
 
     print(f"{args.duration:g} s of {args.robot} ({args.damage}), DIRECT, one core, best of {args.repeat}:")
     print(f"  {'runner':<10} {'RTF wall':>9} {'RTF cpu':>8} {'cpu ms per sim s':>17}")

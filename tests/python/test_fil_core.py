@@ -5,11 +5,13 @@ through its link, in lockstep time."""
 import pytest
 
 from ciqr_host.core.fil import NO_RESET, Firmware, flash_size
-from ciqr_host.link.framing import FLAG_ACK_REQ, FrameDecoder, encode_frame
+from ciqr_host.link.framing import FLAG_ACK_REQ, PROTOCOL_VERSION, FrameDecoder, encode_frame
 from ciqr_host.link.messages import (Ack, EventCode, Mode, MsgType, PositionFix, PosSource, ResetReason,
                                      SensorInject, ServoFaultReason, TimeStep, decode_message)
-from ciqr_sim.fil import (FirmwareLink, LockstepBusPort, position_fix_payload, sensor_inject_payload, stream_frame,
-                          time_step_frame)
+from ciqr_host.errors import CiqrError
+from ciqr_sim.fil import (FirmwareLink, LockstepBusPort, encode_records, position_fix_payload, position_fix_record,
+                          sensor_inject_payload, sensor_inject_record, stream_frame, time_step_record)
+from ciqr_sim.native_bus import NativeFrameEncoder, native_available
 from ciqr_sim.joint_backend import FirstOrderJoint
 from ciqr_sim.servo_bus import ServoBus
 from ciqr_sim.xl320 import Xl320Servo
@@ -106,9 +108,48 @@ def test_fil_fast_stream_frames_are_the_codec_s_encoding():
                                           (MsgType.SENSOR_INJECT, bytes(range(41)), 0xFFFF, 0),
                                           (MsgType.POSITION_FIX, b"\xff" * 300, 77, 0)):
         assert stream_frame(msg_type, payload, seq, flags) == encode_frame(msg_type, payload, seq, flags)
-    for advance_us, seq, flags in ((0, 0, 0), (4167, 1, 1), (4166, 0xFFFF, 0), (0xFFFFFFFF, 0x1234, 0)):
-        assert time_step_frame(advance_us, seq, flags) == encode_frame(MsgType.TIME_STEP, TimeStep(advance_us).encode(),
-                                                                       seq, flags)
+
+
+
+def _encoders():
+    yield encode_records
+    if native_available():
+        yield NativeFrameEncoder()
+
+
+def test_fil_stream_records_frame_as_the_codec_encodes_the_messages():
+    # The bridge queues records and frames them per delivery, in Python or
+    # in C (sim/native/link_frames.c): both must give encode_frame()'s bytes.
+    cases = [(time_step_record(seq, flags, advance_us),
+              encode_frame(MsgType.TIME_STEP, TimeStep(advance_us).encode(), seq, flags))
+             for advance_us, seq, flags in ((0, 0, 0), (4167, 1, 1), (4166, 0xFFFF, 0), (0xFFFFFFFF, 0x1234, 0))]
+    for t, g, a in ((0, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)), (0xFFFFFFFF, (1e-3, -250.5, 7.25), (0.1, -0.2, 0.98))):
+        cases.append((sensor_inject_record(0xFD, t, g, a),
+                      encode_frame(MsgType.SENSOR_INJECT, SensorInject(t, False, g, a).encode(), 0xFD)))
+    for t, x, y, h in ((0, 0.0, 0.0, 0.0), (123456, -1.25, 3.0e-3, -179.9)):
+        cases.append((position_fix_record(0, t, x, y, h),
+                      encode_frame(MsgType.POSITION_FIX, PositionFix(t, x, y, h, 100, PosSource.SIMULATOR, True).encode())))
+    # Raw messages of every length up to the record's limit, with runs of
+    # non-zero bytes across COBS's 254-byte blocks and zeros at the ends.
+    for n in (0, 1, 200, 247, 248, 249, 250):  # 250: the header's zero flags, then a run of 254 to the CRC
+        for fill in (b"\x00", b"\x07", b"\xff"):
+            payload = fill * n
+            header = bytes([PROTOCOL_VERSION, 0x7E, 0, 0x34, 0x12])
+            cases.append((bytes([5 + n]) + header + payload, encode_frame(0x7E, payload, 0x1234)))
+    records = b"".join(record for record, _ in cases)
+    frames = b"".join(frame for _, frame in cases)
+    for encode in _encoders():
+        for record, frame in cases:
+            assert encode(record) == frame
+        assert encode(records) == frames  # a batch is its frames in order
+
+
+def test_fil_stream_records_refuse_a_malformed_batch():
+    good = time_step_record(1, 0, 4167)
+    for encode in _encoders():
+        for bad in (good[:-1], bytes([4, 1, 2, 3, 4]), good + b"\x09\x01"):
+            with pytest.raises(CiqrError):
+                encode(bad)
 
 
 def test_fil_link_queue_takes_only_what_fits_and_exchange_delivers_everything():
