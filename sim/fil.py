@@ -118,22 +118,28 @@ _SENSOR_INJECT_RECORD = struct.Struct("<BBBBHIB9f")  # 46: header, SENSOR_INJECT
 _POSITION_FIX_RECORD = struct.Struct("<BBBBHIfffBBB")  # 24: header, POSITION_FIX as position_fix_payload()
 
 
+# Plain ints: an enum member's .value costs more than the pack (hundreds per simulated second).
+_TYPE_TIME_STEP, _TYPE_SENSOR_INJECT, _TYPE_POSITION_FIX = (MsgType.TIME_STEP.value, MsgType.SENSOR_INJECT.value,
+                                                             MsgType.POSITION_FIX.value)
+_SOURCE_SIMULATOR = PosSource.SIMULATOR.value
+
+
 def time_step_record(seq: int, flags: int, advance_us: int) -> bytes:
     """The record of a TIME_STEP frame."""
-    return _TIME_STEP_RECORD.pack(9, PROTOCOL_VERSION, MsgType.TIME_STEP.value, flags, seq, advance_us)
+    return _TIME_STEP_RECORD.pack(9, PROTOCOL_VERSION, _TYPE_TIME_STEP, flags, seq, advance_us)
 
 
 def sensor_inject_record(seq: int, time_us: int, gyro_dps, accel_g) -> bytes:
     """The record of a SENSOR_INJECT frame of sensor_inject_payload()."""
-    return _SENSOR_INJECT_RECORD.pack(46, PROTOCOL_VERSION, MsgType.SENSOR_INJECT.value, 0, seq, time_us & 0xFFFFFFFF,
+    return _SENSOR_INJECT_RECORD.pack(46, PROTOCOL_VERSION, _TYPE_SENSOR_INJECT, 0, seq, time_us & 0xFFFFFFFF,
                                       0, gyro_dps[0], gyro_dps[1], gyro_dps[2], accel_g[0], accel_g[1], accel_g[2],
                                       0.0, 0.0, 0.0)
 
 
 def position_fix_record(seq: int, time_ms: int, x_m: float, y_m: float, heading_deg: float) -> bytes:
     """The record of a POSITION_FIX frame of position_fix_payload()."""
-    return _POSITION_FIX_RECORD.pack(24, PROTOCOL_VERSION, MsgType.POSITION_FIX.value, 0, seq, time_ms & 0xFFFFFFFF,
-                                     x_m, y_m, heading_deg, 100, PosSource.SIMULATOR, 1)
+    return _POSITION_FIX_RECORD.pack(24, PROTOCOL_VERSION, _TYPE_POSITION_FIX, 0, seq, time_ms & 0xFFFFFFFF,
+                                     x_m, y_m, heading_deg, 100, _SOURCE_SIMULATOR, 1)
 
 
 def encode_records(records: bytes) -> bytes:
