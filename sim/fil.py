@@ -425,9 +425,7 @@ class FirmwareLink:
     def send(self, data: bytes) -> None:
         """Frames (already encoded) to the firmware, after any queued ones;
         what it answers is sorted."""
-        if self._queued:
-            data = self._encode_records(b"".join(self._queued)) + data
-            self._queued.clear()
+        self.deliver()
         self._exchange(data)
 
     def deliver(self) -> None:
@@ -656,7 +654,7 @@ class FirmwareInTheLoop(FirmwareLink):
         """`n` lockstep cycles: sensors and truth in, TIME_STEP, physics step.
         Frames reach the firmware by next-event delivery (module docstring)
         unless ack_time_steps is set or the firmware cannot say when it is
-        due (a process): then every step's go at once."""
+        due (a process): then each step's frames go at once."""
         world, fw, s, stats = self.world, self.firmware, self.settings, self.stats
         sample_period_s = 1.0 / s.sample_rate_hz if s.sample_rate_hz > 0 else math.inf
         step_flags = FLAG_ACK_REQ if s.ack_time_steps else 0
