@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._stdio import c_stdout_silenced
+from ._stdio import c_output_silenced, c_stdout_silenced
 
-with c_stdout_silenced():
+with c_output_silenced((1, 2)):  # the import's build-time banner goes to stderr
     import pybullet
     from pybullet_utils.bullet_client import BulletClient
 

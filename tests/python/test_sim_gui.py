@@ -38,8 +38,7 @@ def test_gui_without_display_fails_with_one_clear_line(command):
     result = subprocess.run(CLI + command, env=env_without_display(), capture_output=True, text=True, timeout=30)
     assert result.returncode == 1, result
     assert result.stdout == ""
-    assert [line for line in result.stderr.splitlines() if "Error" in line or "error" in line] == [NO_DISPLAY]
-    assert "Traceback" not in result.stderr and "X server" not in result.stderr, result.stderr
+    assert result.stderr.splitlines() == [NO_DISPLAY]  # not even PyBullet's build-time banner
 
 
 def test_world_gui_without_display_raises_ciqr_error(monkeypatch, tmp_path):
