@@ -75,13 +75,14 @@ def _serve_bus(world, baud: int) -> None:
 
     try:
         with PtyServoBus(world) as server:
-            click.echo(server.path)
-            sys.stdout.flush()
-            present = world.damage.present_servo_ids()
-            click.echo(f"robot {world.params.name}, case {world.damage.name} ({world.damage.description}); "
-                       f"servo IDs {present[0]}-{present[-1]} at {baud} bps "
-                       f"({len(present)} present); Ctrl-C stops", err=True)
+            # Ctrl-C is a stop from the moment the path is out, not an abort.
             try:
+                click.echo(server.path)
+                sys.stdout.flush()
+                present = world.damage.present_servo_ids()
+                click.echo(f"robot {world.params.name}, case {world.damage.name} ({world.damage.description}); "
+                           f"servo IDs {present[0]}-{present[-1]} at {baud} bps "
+                           f"({len(present)} present); Ctrl-C stops", err=True)
                 server.serve()
             except KeyboardInterrupt:
                 click.echo("stopped", err=True)
