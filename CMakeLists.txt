@@ -185,4 +185,17 @@ if(CIQR_TESTS)
         endif()
         gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30)
     endforeach()
+
+    # The simulator's native library is not a firmware module: its own test,
+    # built in every configuration (it needs nothing from firmware/).
+    add_executable(test_simnative ${CMAKE_CURRENT_SOURCE_DIR}/tests/c/sim/test_simnative.cpp)
+    target_include_directories(test_simnative PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/sim/native)
+    target_compile_options(test_simnative PRIVATE -Wall -Wextra -Werror)
+    target_link_libraries(test_simnative PRIVATE ciqr_simbus GTest::gtest GTest::gtest_main m)
+    if(CIQR_SANITIZE)
+        target_compile_options(test_simnative PRIVATE -fsanitize=address,undefined
+            -fno-sanitize-recover=all -fno-omit-frame-pointer)
+        target_link_options(test_simnative PRIVATE -fsanitize=address,undefined)
+    endif()
+    gtest_discover_tests(test_simnative DISCOVERY_TIMEOUT 30)
 endif()
