@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
+import os
 import struct
 import tempfile
 from dataclasses import dataclass, field
@@ -261,9 +262,6 @@ def _require_display() -> None:
     """Fail with one line when PyBullet's GUI could not reach an X server: it
     prints "cannot connect to X server" and exit(1)s the whole process then,
     with no exception and no clean-up."""
-    import ctypes
-    import os
-
     display = os.environ.get("DISPLAY")
     if not display:
         raise CiqrError("--gui needs a display: DISPLAY is not set (run under xvfb-run for a virtual one)")
