@@ -11,9 +11,11 @@ firmware (libciqr_core.so, the in-process port) stepped together.
 Only real protocols cross the seams:
 
 - the servo bus is Protocol 2.0 bytes between the firmware's dxl master and
-  the world's ServoBus emulator (LockstepBusPort places them on the bus's
+  the world's XL-320 emulator (LockstepBusPort places them on the bus's
   timeline at the firmware's time, so byte times and Return Delay Time count
-  and a read ends at the firmware's idle timeout, as on the wire);
+  and a read ends at the firmware's idle timeout, as on the wire). With the
+  native emulator (sim/native_bus.py) its C port does the same and the
+  firmware calls it directly: no bus byte crosses into Python;
 - everything else is the host link: IMU samples go in as SENSOR_INJECT, the
   simulator's ground truth as POSITION_FIX (source SIMULATOR), time as
   TIME_STEP, requests as requests; TELEMETRY and EVENT frames come out.
@@ -27,9 +29,10 @@ most one physics step after its tick, as on the robot (the XL-320's own
 control period is about that). IMU samples are injected at the start of the
 step after the one that produced them, stamped with their own sample time.
 Firmware time is microseconds since boot, round(t_sim * 1e6): a step of
-1/240 s is 4166 or 4167 us, never drifting. One step is one fil_exchange()
-call: the step's SENSOR_INJECT, POSITION_FIX (at sample_rate_hz) and
-TIME_STEP frames go in together and whatever the firmware says comes back.
+1/240 s is 4166 or 4167 us, never drifting. Each step has its
+SENSOR_INJECT, POSITION_FIX (at sample_rate_hz) and TIME_STEP frames, which
+go in together (below: with the next steps' until the firmware is due), and
+whatever the firmware says comes back.
 TIME_STEP goes without ACK_REQ: in process the firmware has run the whole
 step when the call returns, so the bridge checks the firmware's clock
 instead of decoding 240 ACKs a second; a refused frame is acknowledged
