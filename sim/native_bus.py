@@ -431,4 +431,4 @@ class NativeFrameEncoder:
         n = self._encode(records, len(records), self._buf, len(self._buf))
         if n == 0 and records:
             raise CiqrError("malformed link records for the native frame encoder")
-        return self._buf.raw[:n]
+        return ctypes.string_at(self._buf, n)  # (.raw would copy the whole buffer first)
