@@ -14,6 +14,15 @@
 #include "hal.h"
 
 #define HAL_F4_STORE_SLOT_BYTES 16384u
+/* The two slots of each store: start address and sector number. */
+#define HAL_F4_PARAMS_SLOT0_ADDR 0x08010000u
+#define HAL_F4_PARAMS_SLOT1_ADDR 0x08020000u
+#define HAL_F4_PARAMS_SLOT0_SECTOR 4u
+#define HAL_F4_PARAMS_SLOT1_SECTOR 5u
+#define HAL_F4_QTABLE_SLOT0_ADDR 0x08040000u
+#define HAL_F4_QTABLE_SLOT1_ADDR 0x08060000u
+#define HAL_F4_QTABLE_SLOT0_SECTOR 6u
+#define HAL_F4_QTABLE_SLOT1_SECTOR 7u
 
 /** Fill @p settings with store @p id's slots. CIQR_ERR_ARG for an unknown id or NULL. */
 static inline ciqr_err_t hal_f4_store_settings(hal_store_id_t id, store_settings_t *settings)
@@ -23,12 +32,12 @@ static inline ciqr_err_t hal_f4_store_settings(hal_store_id_t id, store_settings
     }
     switch (id) {
     case HAL_STORE_PARAMS:
-        settings->slot_addr[0] = 0x08010000u;
-        settings->slot_addr[1] = 0x08020000u;
+        settings->slot_addr[0] = HAL_F4_PARAMS_SLOT0_ADDR;
+        settings->slot_addr[1] = HAL_F4_PARAMS_SLOT1_ADDR;
         break;
     case HAL_STORE_QTABLE:
-        settings->slot_addr[0] = 0x08040000u;
-        settings->slot_addr[1] = 0x08060000u;
+        settings->slot_addr[0] = HAL_F4_QTABLE_SLOT0_ADDR;
+        settings->slot_addr[1] = HAL_F4_QTABLE_SLOT1_ADDR;
         break;
     default:
         return CIQR_ERR_ARG;

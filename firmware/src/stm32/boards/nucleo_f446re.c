@@ -32,6 +32,7 @@
  * sectors 6 and 7 (128 KB each), 16 KB of each used.
  */
 #include "board.h"
+#include "hal_f4_layout.h"
 
 const board_t stm32_board = {
     .name = "nucleo_f446re",
@@ -60,8 +61,13 @@ const board_t stm32_board = {
     .i2c_sda = {PORT_B, 9u, 4u},
     .i2c_hz = 400000u,
     .imu_axis = {+1, +2, +3},
-    .params = {.slot_addr = {0x08010000u, 0x08020000u}, .slot_sector = {4u, 5u}, .slot_size_bytes = 16384u},
-    .qtable = {.slot_addr = {0x08040000u, 0x08060000u}, .slot_sector = {6u, 7u}, .slot_size_bytes = 16384u},
+    /* hal_f4_layout.h: the layout the host ports emulate, so one flash image serves all */
+    .params = {.slot_addr = {HAL_F4_PARAMS_SLOT0_ADDR, HAL_F4_PARAMS_SLOT1_ADDR},
+               .slot_sector = {HAL_F4_PARAMS_SLOT0_SECTOR, HAL_F4_PARAMS_SLOT1_SECTOR},
+               .slot_size_bytes = HAL_F4_STORE_SLOT_BYTES},
+    .qtable = {.slot_addr = {HAL_F4_QTABLE_SLOT0_ADDR, HAL_F4_QTABLE_SLOT1_ADDR},
+               .slot_sector = {HAL_F4_QTABLE_SLOT0_SECTOR, HAL_F4_QTABLE_SLOT1_SECTOR},
+               .slot_size_bytes = HAL_F4_STORE_SLOT_BYTES},
     .has_led = true,
     .led = {PORT_A, 5u, 0u},
 };
