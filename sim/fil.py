@@ -87,10 +87,6 @@ _RETURN_DELAY_ADDR = ITEMS["return_delay_time"].address
 _STREAM_TYPES = (MsgType.POSITION_FIX, MsgType.SENSOR_INJECT, MsgType.TIME_STEP)
 _U32 = struct.Struct("<I")
 _FRAME_HEADER = struct.Struct("<BBBH")
-# SENSOR_INJECT's payload (README 4.12): time_us, flags, gyro, accel, mag as binary32.
-_SENSOR_INJECT = struct.Struct("<IB9f")
-# POSITION_FIX's payload (README 4.11): time_ms, x, y, heading, quality, source, flags.
-_POSITION_FIX = struct.Struct("<IfffBBB")
 
 
 #: COBS code byte of a block of n data bytes (n < 254).
@@ -104,21 +100,15 @@ def _cobs_short(raw: bytes) -> bytes:
     return b"".join([code[len(part)] + part for part in raw.split(b"\x00")])
 
 
-def stream_frame(msg_type: int, payload: bytes, seq: int, flags: int = 0) -> bytes:
-    """A frame on the wire, as encode_frame() builds it (the codec's own CRC
-    and COBS) without re-checking header fields the bridge makes itself:
-    hundreds of these go out per simulated second."""
-    raw = _FRAME_HEADER.pack(PROTOCOL_VERSION, msg_type, flags, seq) + payload
-    raw += crc16(raw).to_bytes(2, "little")
-    return (_cobs_short(raw) if len(raw) < 254 else cobs_encode(raw)) + b"\x00"
-
-
 # The queue of a lockstep step holds records, not frames: one length byte,
 # then the raw message (header, payload); encode_records() frames a whole
 # delivery in one go (in C when the simulator's native library is built).
+# The three stream messages the simulators send, as records:
 _TIME_STEP_RECORD = struct.Struct("<BBBBHI")  # 9: header, advance_us
-_SENSOR_INJECT_RECORD = struct.Struct("<BBBBHIB9f")  # 46: header, SENSOR_INJECT as sensor_inject_payload()
-_POSITION_FIX_RECORD = struct.Struct("<BBBBHIfffBBB")  # 24: header, POSITION_FIX as position_fix_payload()
+# 46: header, SENSOR_INJECT (README 4.12): time_us, flags, gyro, accel, mag as binary32
+_SENSOR_INJECT_RECORD = struct.Struct("<BBBBHIB9f")
+# 24: header, POSITION_FIX (README 4.11): time_ms, x, y, heading, quality, source, flags
+_POSITION_FIX_RECORD = struct.Struct("<BBBBHIfffBBB")
 
 
 # Plain ints: an enum member's .value costs more than the pack (hundreds per simulated second).
@@ -133,16 +123,24 @@ def time_step_record(seq: int, flags: int, advance_us: int) -> bytes:
 
 
 def sensor_inject_record(seq: int, time_us: int, gyro_dps, accel_g) -> bytes:
-    """The record of a SENSOR_INJECT frame of sensor_inject_payload()."""
+    """The record of a SENSOR_INJECT frame of an IMU sample without a
+    magnetometer. Non-finite values are the firmware's to refuse (RANGE)."""
     return _SENSOR_INJECT_RECORD.pack(46, PROTOCOL_VERSION, _TYPE_SENSOR_INJECT, 0, seq, time_us & 0xFFFFFFFF,
                                       0, gyro_dps[0], gyro_dps[1], gyro_dps[2], accel_g[0], accel_g[1], accel_g[2],
                                       0.0, 0.0, 0.0)
 
 
 def position_fix_record(seq: int, time_ms: int, x_m: float, y_m: float, heading_deg: float) -> bytes:
-    """The record of a POSITION_FIX frame of position_fix_payload()."""
+    """The record of a POSITION_FIX frame of the simulator's ground truth
+    (quality 100, source SIMULATOR, heading valid)."""
     return _POSITION_FIX_RECORD.pack(24, PROTOCOL_VERSION, _TYPE_POSITION_FIX, 0, seq, time_ms & 0xFFFFFFFF,
                                      x_m, y_m, heading_deg, 100, _SOURCE_SIMULATOR, 1)
+
+
+def record_encoder():
+    """What frames batches of records here: NativeFrameEncoder (C) when the
+    simulator's native library is built, else encode_records (the same bytes)."""
+    return NativeFrameEncoder() if native_available() else encode_records
 
 
 def encode_records(records: bytes) -> bytes:
@@ -158,22 +156,6 @@ def encode_records(records: bytes) -> bytes:
         out.append((_cobs_short(raw) if len(raw) < 254 else cobs_encode(raw)) + b"\x00")
         i += 1 + n
     return b"".join(out)
-
-
-def position_fix_payload(time_ms: int, x_m: float, y_m: float, heading_deg: float) -> bytes:
-    """POSITION_FIX payload of the simulator's ground truth (quality 100,
-    source SIMULATOR, heading valid): the bytes of PositionFix(...).encode()
-    (a test holds the two together)."""
-    return _POSITION_FIX.pack(time_ms & 0xFFFFFFFF, x_m, y_m, heading_deg, 100, PosSource.SIMULATOR, 1)
-
-
-def sensor_inject_payload(time_us: int, gyro_dps, accel_g) -> bytes:
-    """SENSOR_INJECT payload of an IMU sample without a magnetometer: the bytes
-    of SensorInject(time_us, False, gyro_dps, accel_g).encode() (a test holds
-    the two together), packed in one call because it runs 200 times per
-    simulated second. Non-finite values are the firmware's to refuse (RANGE)."""
-    return _SENSOR_INJECT.pack(time_us & 0xFFFFFFFF, 0, gyro_dps[0], gyro_dps[1], gyro_dps[2],
-                               accel_g[0], accel_g[1], accel_g[2], 0.0, 0.0, 0.0)
 
 
 class FilError(CiqrError):
@@ -400,7 +382,7 @@ class FirmwareLink:
         #: Stream messages not delivered yet, as records (next-event delivery,
         #: FirmwareInTheLoop.step), and what frames them.
         self._queued: list[bytes] = []
-        self._encode_records = NativeFrameEncoder() if native_available() else encode_records
+        self._encode_records = record_encoder()
         self._queued_target_us = 0  # firmware time once they are delivered
         self._due_us = 0  # the firmware's next due time, as of the last call into it
 

@@ -49,9 +49,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ciqr_host.link.messages import MsgType
-
-from .fil import position_fix_payload, sensor_inject_payload, stream_frame
+from .fil import position_fix_record, record_encoder, sensor_inject_record
 from .world import World
 
 #: Give up catching up when the physics falls this far behind the wall clock.
@@ -126,6 +124,7 @@ class HilBridge:
         self._host: socket.socket | None = None
         self._host_buf = bytearray()
         self._seq = _STREAM_SEQ0
+        self._encode_records = record_encoder()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
@@ -202,7 +201,7 @@ class HilBridge:
         world, stats = self.world, self.stats
         samples = world.take_imu_samples()
         if self.inject_imu and samples:
-            frames = bytearray()
+            records = []
             for s in samples:
                 self._imu_count += 1
                 if self._imu_count % self.imu_every:
@@ -210,17 +209,14 @@ class HilBridge:
                 if _outq(self.fw_link) > MAX_LINK_BACKLOG:
                     stats.imu_dropped += 1
                     continue
-                frames += stream_frame(MsgType.SENSOR_INJECT,
-                                       sensor_inject_payload(round(s.time_s * 1e6), s.gyro_dps, s.accel_g),
-                                       self._next_seq())
+                records.append(sensor_inject_record(self._next_seq(), round(s.time_s * 1e6), s.gyro_dps, s.accel_g))
                 stats.imu_injected += 1
-            if frames:
-                self._to_firmware(bytes(frames))
+            if records:
+                self._to_firmware(self._encode_records(b"".join(records)))
         if world.time_s >= next_fix_s:
             t, x, y, yaw = world.time_s, *world.body_position_m()[:2], world.body_yaw_deg()
-            self._to_firmware(stream_frame(MsgType.POSITION_FIX,
-                                           position_fix_payload(round(t * 1e3), float(x), float(y), yaw),
-                                           self._next_seq()))
+            self._to_firmware(self._encode_records(
+                position_fix_record(self._next_seq(), round(t * 1e3), float(x), float(y), yaw)))
             stats.fixes += 1
             next_fix_s = max(next_fix_s + self.fix_period_s, world.time_s)
         return next_fix_s

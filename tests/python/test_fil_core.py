@@ -9,8 +9,8 @@ from ciqr_host.link.framing import FLAG_ACK_REQ, PROTOCOL_VERSION, FrameDecoder,
 from ciqr_host.link.messages import (Ack, EventCode, Mode, MsgType, PositionFix, PosSource, ResetReason,
                                      SensorInject, ServoFaultReason, TimeStep, decode_message)
 from ciqr_host.errors import CiqrError
-from ciqr_sim.fil import (FirmwareLink, LockstepBusPort, encode_records, position_fix_payload, position_fix_record,
-                          sensor_inject_payload, sensor_inject_record, stream_frame, time_step_record)
+from ciqr_sim.fil import (FirmwareLink, LockstepBusPort, encode_records, position_fix_record, sensor_inject_record,
+                          time_step_record)
 from ciqr_sim.native_bus import NativeFrameEncoder, native_available
 from ciqr_sim.joint_backend import FirstOrderJoint
 from ciqr_sim.servo_bus import ServoBus
@@ -90,25 +90,13 @@ def test_fil_ticks_drive_the_bus_at_the_control_rate_once_armed():
 def test_fil_injected_imu_samples_reach_telemetry():
     link, _ = booted()
     link.set_telemetry_rate(50)
-    link.send(encode_frame(MsgType.SENSOR_INJECT, sensor_inject_payload(1000, (1.5, -2.0, 3.25), (0.0, 0.0, 1.0)),
-                           seq=9000))
+    sample = SensorInject(1000, False, (1.5, -2.0, 3.25), (0.0, 0.0, 1.0))
+    link.send(encode_frame(MsgType.SENSOR_INJECT, sample.encode(), seq=9000))
     link.time_step(20000)
     tlm = [m for m in link.telemetry if m.imu_time_us == 1000]
     assert tlm, "no telemetry carrying the injected sample"
     assert tlm[-1].imu_injected and tlm[-1].lockstep
     assert tlm[-1].gyro_dps == (1.5, -2.0, 3.25)
-
-
-def test_fil_fast_stream_frames_are_the_codec_s_encoding():
-    for t, g, a in ((0, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)), (0xFFFFFFFF, (1e-3, -250.5, 7.25), (0.1, -0.2, 0.98))):
-        assert sensor_inject_payload(t, g, a) == SensorInject(t, False, g, a).encode()
-    for t, x, y, h in ((0, 0.0, 0.0, 0.0), (123456, -1.25, 3.0e-3, -179.9)):
-        assert position_fix_payload(t, x, y, h) == PositionFix(t, x, y, h, 100, PosSource.SIMULATOR, True).encode()
-    for msg_type, payload, seq, flags in ((MsgType.TIME_STEP, b"\x00\x00\x00\x00", 0, 1),
-                                          (MsgType.SENSOR_INJECT, bytes(range(41)), 0xFFFF, 0),
-                                          (MsgType.POSITION_FIX, b"\xff" * 300, 77, 0)):
-        assert stream_frame(msg_type, payload, seq, flags) == encode_frame(msg_type, payload, seq, flags)
-
 
 
 def _encoders():
@@ -127,8 +115,8 @@ def test_fil_stream_records_frame_as_the_codec_encodes_the_messages():
         cases.append((sensor_inject_record(0xFD, t, g, a),
                       encode_frame(MsgType.SENSOR_INJECT, SensorInject(t, False, g, a).encode(), 0xFD)))
     for t, x, y, h in ((0, 0.0, 0.0, 0.0), (123456, -1.25, 3.0e-3, -179.9)):
-        cases.append((position_fix_record(0, t, x, y, h),
-                      encode_frame(MsgType.POSITION_FIX, PositionFix(t, x, y, h, 100, PosSource.SIMULATOR, True).encode())))
+        fix = PositionFix(t, x, y, h, 100, PosSource.SIMULATOR, True)
+        cases.append((position_fix_record(0, t, x, y, h), encode_frame(MsgType.POSITION_FIX, fix.encode())))
     # Raw messages of every length up to the record's limit, with runs of
     # non-zero bytes across COBS's 254-byte blocks and zeros at the ends.
     for n in (0, 1, 200, 247, 248, 249, 250):  # 250: the header's zero flags, then a run of 254 to the CRC
