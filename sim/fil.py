@@ -673,17 +673,12 @@ class FirmwareInTheLoop(FirmwareLink):
                 queued.append(time_step_record(seq, step_flags, (target_us - now_us) & 0xFFFFFFFF))
                 time_steps += 1
                 self._queued_target_us = target_us
-                if every_step:
-                    self._seq = seq
-                    data = self._encode_records(b"".join(queued))
-                    queued.clear()
-                    self._exchange(data)
+                # A step that reaches the firmware's due time is delivered before its physics.
+                if every_step or (target_us - self._due_us) & 0xFFFFFFFF < 0x80000000:
                     if s.ack_time_steps:
-                        self._check_step_ack(seq)
-                    elif fw.time_us != target_us:
-                        self._lost_step()
-                elif (target_us - self._due_us) & 0xFFFFFFFF < 0x80000000:
-                    deliver()  # this step reaches the firmware's due time: it must act before the physics
+                        self._deliver_acked(seq)
+                    else:
+                        deliver()
                 world_step(1)
                 steps += 1
                 now_us = target_us  # world.time_s is now t + dt_s
@@ -694,6 +689,13 @@ class FirmwareInTheLoop(FirmwareLink):
             stats.position_fixes += fixes
             stats.frames_out += imu_samples + fixes + time_steps
         deliver()
+
+    def _deliver_acked(self, step_seq: int) -> None:
+        """deliver(), the firmware's clock checked by the ACK of TIME_STEP `step_seq`."""
+        data = self._encode_records(b"".join(self._queued))
+        self._queued.clear()
+        self._exchange(data)
+        self._check_step_ack(step_seq)
 
     def _check_step_ack(self, seq: int) -> None:
         for i, (frame_seq, msg) in enumerate(self._answers):
