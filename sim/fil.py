@@ -692,6 +692,7 @@ class FirmwareInTheLoop(FirmwareLink):
 
     def _deliver_acked(self, step_seq: int) -> None:
         """deliver(), the firmware's clock checked by the ACK of TIME_STEP `step_seq`."""
+        self._seq = step_seq  # up to date while the answers come in: SilServer tells its ACK by it
         data = self._encode_records(b"".join(self._queued))
         self._queued.clear()
         self._exchange(data)
