@@ -28,7 +28,7 @@ from ciqr_host.errors import CiqrError
 
 from .joint_backend import JointState
 from .servo_bus import BusSettings
-from .xl320 import BAUD_RATES_BPS, ITEMS, TABLE_SIZE, Xl320Model
+from .xl320 import ITEMS, TABLE_SIZE, ControlTableItems, Xl320Model
 
 #: xl320_bank.h XLB_API_VERSION this binding speaks.
 API_VERSION = 1
@@ -38,10 +38,6 @@ REPLY_CAPACITY = 128 * 1024
 DEFAULT_LIBRARY = Path(__file__).resolve().parents[1] / "build" / "host" / "libciqr_simbus.so"
 
 _c = ctypes
-_RETURN_DELAY = ITEMS["return_delay_time"].address
-_ID = ITEMS["id"].address
-_BAUD = ITEMS["baud_rate"].address
-_TORQUE_ENABLE = ITEMS["torque_enable"].address
 
 
 class _Model(ctypes.Structure):
@@ -220,7 +216,7 @@ class NativeJoint:
         return JointState(out[0], out[1], out[2])
 
 
-class NativeServo:
+class NativeServo(ControlTableItems):
     """One servo of a NativeServoBus (the interface of Xl320Servo that the
     world, the bridges and the tests use)."""
 
@@ -231,6 +227,7 @@ class NativeServo:
         self.model = model
         #: The control table (53 bytes) in C, always up to date; writable in place.
         self.memory: memoryview = bus._memory.view(lib.xlb_servo_table(handle, index), TABLE_SIZE)
+        self._table = self.memory
         self.faults: NativeFaults = bus._memory.struct_at(NativeFaults, lib.xlb_servo_faults(handle, index))
         self.joint = NativeJoint(self)
 
@@ -238,22 +235,6 @@ class NativeServo:
         """A control-table value by item name."""
         item = ITEMS[name]
         return int.from_bytes(self.memory[item.address:item.address + item.size], "little")
-
-    @property
-    def servo_id(self) -> int:
-        return self.memory[_ID]
-
-    @property
-    def baud_rate_bps(self) -> int:
-        return BAUD_RATES_BPS[self.memory[_BAUD]]
-
-    @property
-    def return_delay_s(self) -> float:
-        return self.memory[_RETURN_DELAY] * 2e-6
-
-    @property
-    def torque_enabled(self) -> bool:
-        return self.memory[_TORQUE_ENABLE] == 1
 
     def power_on(self) -> None:
         """Power-up (or reboot): RAM to its initial values, EEPROM kept, errors cleared."""

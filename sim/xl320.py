@@ -145,7 +145,33 @@ class _Registered:
     data: bytes
 
 
-class Xl320Servo:
+class ControlTableItems:
+    """The items of a servo's control table that its motor never changes,
+    read straight from the table `_table` (one byte each): they run for every
+    packet and every physics step. Shared by Xl320Servo and its C twin's
+    proxy (native_bus.NativeServo)."""
+
+    _table: bytearray | memoryview
+
+    @property
+    def servo_id(self) -> int:
+        return self._table[_ID]
+
+    @property
+    def baud_rate_bps(self) -> int:
+        return BAUD_RATES_BPS[self._table[_BAUD]]
+
+    @property
+    def return_delay_s(self) -> float:
+        """Time from the end of an instruction to the start of the status (2 us units)."""
+        return self._table[_RETURN_DELAY] * 2e-6
+
+    @property
+    def torque_enabled(self) -> bool:
+        return self._table[_TORQUE_ENABLE] == 1
+
+
+class Xl320Servo(ControlTableItems):
     """The servo side of one XL-320: control table, instructions, motor."""
 
     def __init__(self, servo_id: int, joint: JointBackend, model: Xl320Model = Xl320Model(),
@@ -153,7 +179,7 @@ class Xl320Servo:
         self.joint = joint
         self.model = model
         self.faults = faults if faults is not None else ServoFaults()
-        self._mem = bytearray(TABLE_SIZE)
+        self._mem = self._table = bytearray(TABLE_SIZE)
         #: Joint state sensed by the last update() whose Present Position,
         #: Speed and Load are not yet written into the table (see _flush_sense).
         self._sensed = None
@@ -182,25 +208,6 @@ class Xl320Servo:
     def _set(self, name: str, value: int) -> None:
         item = ITEMS[name]
         self._mem[item.address:item.address + item.size] = int(value).to_bytes(item.size, "little")
-
-    # EEPROM/RAM items that update() never changes are read straight from the
-    # table (one byte each): these run for every packet and every physics step.
-    @property
-    def servo_id(self) -> int:
-        return self._mem[_ID]
-
-    @property
-    def baud_rate_bps(self) -> int:
-        return BAUD_RATES_BPS[self._mem[_BAUD]]
-
-    @property
-    def return_delay_s(self) -> float:
-        """Time from the end of an instruction to the start of the status (2 us units)."""
-        return self._mem[_RETURN_DELAY] * 2e-6
-
-    @property
-    def torque_enabled(self) -> bool:
-        return self._mem[_TORQUE_ENABLE] == 1
 
     def _load_eeprom_defaults(self, keep_id: bool, keep_baud: bool) -> None:
         for item in CONTROL_TABLE:
