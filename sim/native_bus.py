@@ -20,10 +20,10 @@ another build.
 from __future__ import annotations
 
 import ctypes
-import os
 from functools import lru_cache
 from pathlib import Path
 
+from ciqr_host.core._lib import built_library_path, load_built_library
 from ciqr_host.errors import CiqrError
 
 from .joint_backend import JointState
@@ -35,7 +35,7 @@ API_VERSION = 1
 MAX_SERVOS = 32
 #: Status bytes the bus holds for the master (XLB_REPLY_CAPACITY).
 REPLY_CAPACITY = 128 * 1024
-DEFAULT_LIBRARY = Path(__file__).resolve().parents[1] / "build" / "host" / "libciqr_simbus.so"
+SIM_LIB_ENV = "CIQR_SIM_LIB"
 
 _c = ctypes
 
@@ -69,19 +69,13 @@ class _PortStats(ctypes.Structure):
 
 def sim_library_path() -> Path:
     """Where the library is expected: $CIQR_SIM_LIB, else build/host/."""
-    override = os.environ.get("CIQR_SIM_LIB")
-    return Path(override) if override else DEFAULT_LIBRARY
+    return built_library_path(SIM_LIB_ENV, "libciqr_simbus.so")
 
 
 @lru_cache(maxsize=None)
 def _lib() -> ctypes.CDLL:
     path = sim_library_path()
-    if not path.is_file():
-        raise CiqrError(f"native servo emulator not found at {path}: run `make core` (or set CIQR_SIM_LIB)")
-    try:
-        lib = ctypes.CDLL(str(path))
-    except OSError as exc:
-        raise CiqrError(f"native servo emulator at {path} does not load: {exc}") from None
+    lib = load_built_library(path, "native servo emulator", SIM_LIB_ENV)
     if not hasattr(lib, "xlb_api_version"):
         raise CiqrError(f"{path} is not the native servo emulator (no xlb_api_version)")
     lib.xlb_api_version.restype = _c.c_uint32

@@ -14,19 +14,31 @@ from pathlib import Path
 from ..errors import CiqrError
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
-DEFAULT_LIBRARY = REPO_ROOT / "build" / "host" / "libciqr_core.so"
+CORE_ENV = "CIQR_CORE_LIB"
+
+
+def built_library_path(env_var: str, file_name: str) -> Path:
+    """Where a library `make core` builds is expected: $env_var, else build/host/."""
+    override = os.environ.get(env_var)
+    return Path(override) if override else REPO_ROOT / "build" / "host" / file_name
+
+
+def load_built_library(path: Path, what: str, env_var: str) -> ctypes.CDLL:
+    """Load a library `make core` builds, or fail with one line saying why."""
+    if not path.is_file():
+        raise CiqrError(f"{what} not found at {path}: run `make core` (or set {env_var})")
+    try:
+        return ctypes.CDLL(str(path))
+    except OSError as exc:
+        raise CiqrError(f"{what} at {path} does not load: {exc}") from None
 
 
 def core_library_path() -> Path:
     """Where the core library is expected: $CIQR_CORE_LIB, else build/host/."""
-    override = os.environ.get("CIQR_CORE_LIB")
-    return Path(override) if override else DEFAULT_LIBRARY
+    return built_library_path(CORE_ENV, "libciqr_core.so")
 
 
 @lru_cache(maxsize=None)
 def load_core() -> ctypes.CDLL:
     """Load the core library once per process; a clear error if it is not built."""
-    path = core_library_path()
-    if not path.is_file():
-        raise CiqrError(f"firmware core library not found at {path}: run `make core` first")
-    return ctypes.CDLL(str(path))
+    return load_built_library(core_library_path(), "firmware core library", CORE_ENV)
