@@ -1107,14 +1107,21 @@ static int start_servo(xlb_bank_t *b, servo_t *s, uint32_t servo_id)
     return (int)b->n_servos++;
 }
 
-int xlb_add_first_order(xlb_bank_t *b, uint32_t servo_id, const xlb_model_t *model, double position_rad,
-                        double time_constant_s, double stiffness_nm_per_rad)
+/* Whether a servo of this ID and model can join the bank. */
+static int can_add(const xlb_bank_t *b, uint32_t servo_id, const xlb_model_t *model)
 {
     if (b == NULL || servo_id > 255u || !model_ok(model)) {
         return XLB_ERR_ARG;
     }
-    if (b->n_servos == XLB_MAX_SERVOS) {
-        return XLB_ERR_FULL;
+    return b->n_servos == XLB_MAX_SERVOS ? XLB_ERR_FULL : XLB_OK;
+}
+
+int xlb_add_first_order(xlb_bank_t *b, uint32_t servo_id, const xlb_model_t *model, double position_rad,
+                        double time_constant_s, double stiffness_nm_per_rad)
+{
+    int err = can_add(b, servo_id, model);
+    if (err != XLB_OK) {
+        return err;
     }
     servo_t *s = new_servo(b, model, JOINT_FIRST_ORDER);
     s->position_rad = position_rad;
@@ -1127,11 +1134,9 @@ int xlb_add_external(xlb_bank_t *b, uint32_t servo_id, const xlb_model_t *model,
                      double position_gain, double velocity_gain, double position_rad, double velocity_rad_s,
                      double effort_nm)
 {
-    if (b == NULL || servo_id > 255u || !model_ok(model)) {
-        return XLB_ERR_ARG;
-    }
-    if (b->n_servos == XLB_MAX_SERVOS) {
-        return XLB_ERR_FULL;
+    int err = can_add(b, servo_id, model);
+    if (err != XLB_OK) {
+        return err;
     }
     servo_t *s = new_servo(b, model, JOINT_EXTERNAL);
     s->friction_nm = friction_nm;
