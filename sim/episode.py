@@ -26,8 +26,7 @@ import numpy as np
 
 from ciqr_host.link.messages import EventCode, Mode, cdeg_from_deg
 
-from .damage import damage_case
-from .fil import EventRecord, FilSettings, FirmwareInTheLoop, TelemetryRecord, damage_masks
+from .fil import EventRecord, FilSettings, FirmwareInTheLoop, TelemetryRecord
 from .imu import ImuSettings
 from .servo_bus import BusSettings
 from .world import WorldSettings
@@ -181,9 +180,7 @@ def run_episode(settings: EpisodeSettings) -> EpisodeResult:
     mode = parse_mode(s.mode)
     with FirmwareInTheLoop(fil_settings(s)) as fil:
         if s.declare_damage:
-            legs, joints = damage_masks(damage_case(s.damage))
-            if legs or joints:
-                fil.set_damage(legs, joints)
+            fil.declare_damage()
         if s.qtable_blob is not None:
             fil.set_qtable(s.qtable_blob)
         if s.sequence_particle_deg is not None:

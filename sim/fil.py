@@ -731,6 +731,13 @@ class FirmwareInTheLoop(FirmwareLink):
         return np.array([row[4] for row in self._traj], dtype=float)
 
     # ---------------------------------------------------------- the world
+    def declare_damage(self) -> None:
+        """Tell the firmware what the world's damage case took (DAMAGE_SET;
+        nothing for an intact robot), as a host that knows it would."""
+        legs, joints = damage_masks(self.world.damage)
+        if legs or joints:
+            self.set_damage(legs, joints)
+
     def kill_servo(self, servo_id: int, no_reply: bool = True) -> None:
         """Make a servo stop answering on the bus (it still executes), or heal it."""
         servo = self.world.bus.servo(servo_id)

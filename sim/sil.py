@@ -60,7 +60,7 @@ from ciqr_host.link.framing import FLAG_ACK_REQ, LinkError, cobs_decode
 from ciqr_host.link.messages import Mode, MsgType
 
 from .fil import (_FRAME_HEADER, _STREAM_TYPES, _U32, BusStats, FilError, FilSettings, FirmwareInTheLoop,
-                  FirmwareLink, damage_masks)
+                  FirmwareLink)
 from .servo_bus import ServoBus
 from .world import World
 
@@ -472,13 +472,9 @@ class SilServer(SoftwareInTheLoop):
 def run_sil(settings: SilSettings, mode: int = Mode.TROT, settle_s: float = 0.5, duration_s: float = 5.0,
             declare_damage: bool = True) -> SoftwareInTheLoop:
     """Arm, stand `settle_s`, run `mode` for `duration_s`; returns the (closed) loop with its records."""
-    from .damage import damage_case
-
     with SoftwareInTheLoop(settings) as sil:
         if declare_damage:
-            legs, joints = damage_masks(damage_case(settings.world.damage))
-            if legs or joints:
-                sil.set_damage(legs, joints)
+            sil.declare_damage()
         sil.arm()
         sil.set_mode(Mode.STAND)
         sil.run(settle_s)

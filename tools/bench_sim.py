@@ -122,20 +122,22 @@ def run_raw(args) -> Timing:
     return Timing("raw", args.duration, wall, cpu)
 
 
-def _fil_session(args, world_step_hook=None):
-    """A FirmwareInTheLoop armed in args.mode, as run_fil runs it."""
+def _start(loop, args):
+    """Damage declared, armed, in args.mode: how every firmware runner starts."""
     from ciqr_host.link.messages import Mode
-    from ciqr_sim.damage import damage_case
-    from ciqr_sim.fil import FilSettings, FirmwareInTheLoop, damage_masks
+
+    loop.declare_damage()
+    loop.arm()
+    loop.set_mode(Mode[args.mode.upper()])
+    return loop
+
+
+def _fil_session(args):
+    """A FirmwareInTheLoop started as run_fil runs it."""
+    from ciqr_sim.fil import FilSettings, FirmwareInTheLoop
     from ciqr_sim.world import WorldSettings
 
-    fil = FirmwareInTheLoop(FilSettings(world=WorldSettings(robot=args.robot, damage=args.damage)))
-    legs, joints = damage_masks(damage_case(args.damage))
-    if legs or joints:
-        fil.set_damage(legs, joints)
-    fil.arm()
-    fil.set_mode(Mode[args.mode.upper()])
-    return fil
+    return _start(FirmwareInTheLoop(FilSettings(world=WorldSettings(robot=args.robot, damage=args.damage))), args)
 
 
 def _writable_items():
@@ -317,9 +319,6 @@ def run_sil(args) -> Timing:
     loopback sockets ($CIQR_FW_POSIX, else build/host/). The firmware process
     is pinned to the same core as this one; "cpu" adds its CPU time (from
     /proc) to this process's, so RTF cpu is the whole loop's."""
-    from ciqr_host.link.messages import Mode
-    from ciqr_sim.damage import damage_case
-    from ciqr_sim.fil import damage_masks
     from ciqr_sim.sil import SilSettings, SoftwareInTheLoop
     from ciqr_sim.world import WorldSettings
 
@@ -332,11 +331,7 @@ def run_sil(args) -> Timing:
             fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
             return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
-        legs, joints = damage_masks(damage_case(args.damage))
-        if legs or joints:
-            sil.set_damage(legs, joints)
-        sil.arm()
-        sil.set_mode(Mode[args.mode.upper()])
+        _start(sil, args)
         fw0 = fw_cpu_s()
         wall, cpu, _ = _timed(lambda: sil.run(args.duration))
         fw = fw_cpu_s() - fw0
