@@ -49,6 +49,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ._background import BackgroundLoop
 from .fil import position_fix_record, record_encoder, sensor_inject_record
 from .world import World
 
@@ -125,8 +126,8 @@ class HilBridge:
         self._host_buf = bytearray()
         self._seq = _STREAM_SEQ0
         self._encode_records = record_encoder()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._background = BackgroundLoop("ciqr-hil")
+        self._stop = self._background.stopping
         self.error: BaseException | None = None
         self._lock = threading.Lock()
 
@@ -142,14 +143,10 @@ class HilBridge:
 
     def start(self) -> None:
         """Serve in a background thread."""
-        self._thread = threading.Thread(target=self._serve_guarded, name="ciqr-hil", daemon=True)
-        self._thread.start()
+        self._background.start(self._serve_guarded)
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-            self._thread = None
+        self._background.stop()
 
     def close(self) -> None:
         """Stop and close every socket."""

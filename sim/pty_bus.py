@@ -16,10 +16,10 @@ from __future__ import annotations
 import os
 import select
 import termios
-import threading
 import time
 import tty
 
+from ._background import BackgroundLoop
 from .world import World
 
 #: Give up catching up when the physics falls this far behind the wall clock.
@@ -48,8 +48,8 @@ class PtyServoBus:
         termios.tcsetattr(self._slave_fd, termios.TCSANOW, attrs)
         #: The path to open (e.g. /dev/pts/7).
         self.path = os.ttyname(self._slave_fd)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._background = BackgroundLoop("ciqr-pty-bus")
+        self._stop = self._background.stopping
         self.steps_skipped = 0
         self.bytes_dropped = 0
 
@@ -102,15 +102,11 @@ class PtyServoBus:
 
     def start(self) -> None:
         """Serve in a background thread (for in-process use)."""
-        self._thread = threading.Thread(target=self.serve, name="ciqr-pty-bus", daemon=True)
-        self._thread.start()
+        self._background.start(self.serve)
 
     def stop(self) -> None:
         """Stop serving (joins the background thread if there is one)."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-            self._thread = None
+        self._background.stop()
 
     def close(self) -> None:
         """Stop and release the pseudo-terminal."""

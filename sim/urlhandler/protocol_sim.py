@@ -38,6 +38,8 @@ import urllib.parse
 import serial
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
+from .._background import BackgroundLoop
+
 _SESSIONS: dict[str, "SimRobot"] = {}
 _SESSIONS_LOCK = threading.Lock()
 
@@ -64,22 +66,17 @@ class SimRobot:
         self._tx = bytearray()
         self._lock = threading.Lock()
         self._data = threading.Condition(self._lock)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._background = BackgroundLoop("ciqr-sim-port")
+        self._stop = self._background.stopping
         self.error: BaseException | None = None
 
     # -------------------------------------------------------- the stepper
     def start(self, rate: float) -> None:
         self.rate = rate
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="ciqr-sim-port", daemon=True)
-        self._thread.start()
+        self._background.start(self._run)
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-            self._thread = None
+        self._background.stop()
 
     def _run(self) -> None:
         fil, dt = self.fil, self.fil.world.settings.sim_time_step_s
