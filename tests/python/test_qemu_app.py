@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import csv
 import json
-import shutil
 import subprocess
 import sys
 import time
@@ -32,7 +31,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests" / "qemu"))
 
-from qemu_app import QemuApp, build_image, ciqr_command  # noqa: E402
+from qemu_app import QemuApp, ciqr_command  # noqa: E402
+from qemu_common import image_or_skip  # noqa: E402
 
 ENV = "netduinoplus2_offline"
 CLI_TIMEOUT_S = 30.0
@@ -44,12 +44,7 @@ HAL_FLAG_IMU_ABSENT = 1 << 1
 
 @pytest.fixture(scope="module")
 def image() -> Path:
-    if shutil.which("qemu-system-arm") is None:
-        pytest.skip("qemu-system-arm is not installed (Debian package qemu-system-arm)")
-    elf = build_image(ENV)
-    if not elf.is_file():
-        pytest.skip(f"no image {elf} and no PlatformIO to build it (make board)")
-    return elf
+    return image_or_skip(ENV)
 
 
 @pytest.fixture

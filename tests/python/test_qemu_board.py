@@ -13,7 +13,6 @@ or without an image.
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -26,6 +25,7 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests" / "qemu"))
 
 from qemu_board import QemuBoard, dxl_crc16, dxl_packet, parse_fields  # noqa: E402
+from qemu_common import image_or_skip  # noqa: E402
 
 # The HAL self-test images (the application images are tests/python/test_qemu_app.py's).
 ENV = "netduinoplus2_selftest_offline"
@@ -39,33 +39,10 @@ HAL_RESET_POWER_ON, HAL_RESET_SOFTWARE, HAL_RESET_FAULT = 0, 2, 4
 CIQR_ERR_DEVICE = 13
 
 
-def _find_pio() -> str | None:
-    for candidate in (REPO / "build" / "pio-venv" / "bin" / "pio", REPO / ".venv" / "bin" / "pio"):
-        if candidate.is_file():
-            return str(candidate)
-    return shutil.which("pio")
-
-
 @pytest.fixture(scope="module")
 def image() -> Path:
-    """The QEMU board image, rebuilt offline when PlatformIO is at hand."""
-    if shutil.which("qemu-system-arm") is None:
-        pytest.skip("qemu-system-arm is not installed (Debian package qemu-system-arm)")
-    override = os.environ.get("CIQR_QEMU_ELF")
-    if override:
-        return Path(override)
-    pio = _find_pio()
-    if pio is not None and shutil.which("arm-none-eabi-gcc") is not None:
-        env = dict(os.environ, PLATFORMIO_CORE_DIR=str(REPO / "build" / "pio-core"))
-        python = str(Path(pio).parent / "python")
-        subprocess.run([python if Path(python).exists() else sys.executable, "tools/pio_setup.py"],
-                       cwd=REPO, env=env, check=True, capture_output=True, timeout=60)
-        build = subprocess.run([pio, "run", "-e", ENV, "-e", NUCLEO_ENV], cwd=REPO, env=env,
-                               capture_output=True, text=True, timeout=600)
-        assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
-    if not ELF.is_file():
-        pytest.skip(f"no image {ELF.relative_to(REPO)} and no PlatformIO to build it (make board)")
-    return ELF
+    """The QEMU board image, rebuilt offline (with the Nucleo's) when PlatformIO is at hand."""
+    return image_or_skip(ENV, NUCLEO_ENV, override_var="CIQR_QEMU_ELF")
 
 
 @pytest.fixture

@@ -33,7 +33,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests" / "qemu"))
 
-from qemu_app import QemuApp, build_image, ciqr_command  # noqa: E402
+from qemu_app import QemuApp, ciqr_command  # noqa: E402
+from qemu_common import image_or_skip  # noqa: E402
 
 pytest.importorskip("pybullet")
 
@@ -50,12 +51,7 @@ HIP_YAW = (0, 3, 6, 9)  # joint index of each leg's hip yaw (leg-major, 3 joints
 
 @pytest.fixture(scope="module")
 def image() -> Path:
-    if shutil.which("qemu-system-arm") is None:
-        pytest.skip("qemu-system-arm is not installed (Debian package qemu-system-arm)")
-    elf = build_image(ENV)
-    if not elf.is_file():
-        pytest.skip(f"no image {elf} and no PlatformIO to build it (make board)")
-    return elf
+    return image_or_skip(ENV)
 
 
 @pytest.fixture

@@ -33,13 +33,11 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from qemu_common import QEMU, REPO, QemuError, build_image, stop_qemu  # noqa: E402
+
 DEFAULT_ELF = REPO / ".pio" / "build" / "netduinoplus2_offline" / "firmware.elf"
-QEMU = "qemu-system-arm"
-
-
-class QemuError(RuntimeError):
-    """QEMU did not start or its link did not come up in time."""
+__all__ = ["QemuApp", "QemuError", "build_image", "ciqr_command", "free_tcp_port"]
 
 
 def free_tcp_port() -> int:
@@ -126,16 +124,8 @@ class QemuApp:
                 time.sleep(0.02)
 
     def _kill(self) -> None:
-        if self.proc is not None:
-            if self.proc.poll() is None:
-                self.proc.kill()
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:  # pragma: no cover (kill is not ignorable)
-                pass
-            if self.proc.stdout:
-                self.proc.stdout.close()
-            self.proc = None
+        stop_qemu(self.proc)
+        self.proc = None
 
     def close(self) -> None:
         """Kill QEMU (always)."""
@@ -181,37 +171,6 @@ class QemuApp:
     def guest_errors(self) -> str:
         path = self.workdir / "qemu.log"
         return path.read_text(errors="replace") if path.is_file() else ""
-
-
-def find_pio() -> str | None:
-    for candidate in (REPO / "build" / "pio-venv" / "bin" / "pio", REPO / ".venv" / "bin" / "pio"):
-        if candidate.is_file():
-            return str(candidate)
-    return shutil.which("pio")
-
-
-def build_image(env_name: str, timeout_s: float = 600.0) -> Path:
-    """(Re)builds one offline environment when PlatformIO and arm-none-eabi-gcc
-    are at hand (PLATFORMIO_CORE_DIR=build/pio-core) and returns its ELF
-    (which may not exist when nothing could build it)."""
-    import os
-
-    elf = REPO / ".pio" / "build" / env_name / "firmware.elf"
-    override = os.environ.get("CIQR_QEMU_APP_ELF")
-    if override:
-        return Path(override)
-    pio = find_pio()
-    if pio is not None and shutil.which("arm-none-eabi-gcc") is not None:
-        env = dict(os.environ, PLATFORMIO_CORE_DIR=str(REPO / "build" / "pio-core"),
-                   PLATFORMIO_SETTING_ENABLE_TELEMETRY="No", PLATFORMIO_SETTING_CHECK_PLATFORMIO_INTERVAL="3650")
-        python = Path(pio).parent / "python"
-        subprocess.run([str(python) if python.exists() else sys.executable, "tools/pio_setup.py"],
-                       cwd=REPO, env=env, check=True, capture_output=True, timeout=60)
-        build = subprocess.run([pio, "run", "-e", env_name], cwd=REPO, env=env, capture_output=True, text=True,
-                               timeout=timeout_s)
-        if build.returncode != 0:
-            raise QemuError(f"pio run -e {env_name} failed:\n{build.stdout[-3000:]}{build.stderr[-3000:]}")
-    return elf
 
 
 def ciqr_command() -> list[str]:

@@ -16,7 +16,6 @@ and the answer to 'i').
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import socket
@@ -26,13 +25,10 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
-DEFAULT_ELF = REPO / ".pio" / "build" / "netduinoplus2_offline" / "firmware.elf"
-QEMU = "qemu-system-arm"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from qemu_common import QEMU, REPO, QemuError, stop_qemu  # noqa: E402
 
-
-class QemuError(RuntimeError):
-    """QEMU did not start, or the image did not answer in time."""
+DEFAULT_ELF = REPO / ".pio" / "build" / "netduinoplus2_selftest_offline" / "firmware.elf"  # the HAL self-test
 
 
 def dxl_crc16(data: bytes) -> int:
@@ -121,16 +117,8 @@ class QemuBoard:
             if sock is not None:
                 sock.close()
         self.link = self.bus = None
-        if self.proc is not None:
-            if self.proc.poll() is None:
-                self.proc.kill()
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:  # pragma: no cover (kill is not ignorable)
-                pass
-            if self.proc.stdout:
-                self.proc.stdout.close()
-            self.proc = None
+        stop_qemu(self.proc)
+        self.proc = None
         shutil.rmtree(self.workdir, ignore_errors=True)
 
     def __enter__(self) -> "QemuBoard":
