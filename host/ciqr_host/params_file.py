@@ -20,6 +20,7 @@ floats to F32.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -269,3 +270,20 @@ def write_text_atomically(path: Path, text: str) -> None:
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
         raise CiqrError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def read_json_document(path: Path, *, what: str, fmt: str, version: int, missing: str) -> dict:
+    """A JSON file this host wrote, checked for its "format" and "version"
+    fields: the document, or CiqrError (one line: `missing` when there is no
+    file; else naming `what` it should have been)."""
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise CiqrError(missing) from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise CiqrError(f"{what} {path} is not readable JSON: {exc}") from None
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        raise CiqrError(f"{path} is not a {what} (format {fmt!r})")
+    if doc.get("version") != version:
+        raise CiqrError(f"{path}: {what} version {doc.get('version')}, this host reads {version}")
+    return doc

@@ -18,13 +18,13 @@ the knee servo: the robot model requires 0 < l <= link length.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ..errors import CiqrError
+from ..params_file import read_json_document
 from ..qtable import geometry_id_of
 from .gait_trial import GaitTrial, GaitTrialResult, run_gait_trial
 
@@ -175,16 +175,8 @@ def design_document(design: LegDesign, d_c_cm: float, d_t_cm: float, fitness_cm:
 def load_design_file(path: Path) -> LegDesign:
     """Read design.json; CiqrError (one line) names what is wrong."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise CiqrError(f"design file not found: {path}") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise CiqrError(f"design file {path} is not readable JSON: {exc}") from None
-    if not isinstance(doc, dict) or doc.get("format") != DESIGN_FORMAT:
-        raise CiqrError(f"{path} is not a leg design file (format {DESIGN_FORMAT!r})")
-    if doc.get("version") != DESIGN_VERSION:
-        raise CiqrError(f"{path}: design format version {doc.get('version')}, this host reads {DESIGN_VERSION}")
+    doc = read_json_document(path, what="leg design file", fmt=DESIGN_FORMAT, version=DESIGN_VERSION,
+                             missing=f"design file not found: {path}")
     try:
         design = LegDesign(float(doc["l_cm"]), float(doc["h_cm"]))
     except (KeyError, TypeError, ValueError):

@@ -47,7 +47,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from ..errors import CiqrError
-from ..params_file import write_text_atomically
+from ..params_file import read_json_document, write_text_atomically
 from .executor import Executor, InProcessExecutor
 
 CHECKPOINT_FORMAT = "ciqr-pso-checkpoint"
@@ -393,16 +393,8 @@ def read_checkpoint(path: Path, settings: PsoSettings, problem: Mapping[str, Any
     """The state in a checkpoint, if it was made with the same settings (iterations
     may differ: a run can be extended) and the same problem; else CiqrError."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise CiqrError(f"nothing to resume: no checkpoint at {path}") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise CiqrError(f"checkpoint {path} is not readable JSON: {exc}") from None
-    if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT:
-        raise CiqrError(f"{path} is not a PSO checkpoint")
-    if doc.get("version") != CHECKPOINT_VERSION:
-        raise CiqrError(f"{path}: checkpoint version {doc.get('version')}, this host reads {CHECKPOINT_VERSION}")
+    doc = read_json_document(path, what="PSO checkpoint", fmt=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION,
+                             missing=f"nothing to resume: no checkpoint at {path}")
     stored = dict(doc["settings"])
     wanted = settings.to_json()
     stored.pop("iterations", None)
