@@ -45,11 +45,12 @@ TEST(CtrlFaults, a_silent_servo_is_detected_after_n_polls_and_only_it)
 {
     ctrl_test_rig r;
     armed_in(r, LINK_MODE_TROT);
-    ctrl_test_servo(5).no_reply = true; // FR hip pitch; 6..12 become its victims
-    r.ticks(2);
+    const unsigned n = r.c->pval[CTRL_P_F_NOREPLY].u; // fault.no_reply_n
+    ctrl_test_servo(5).no_reply = true;              // FR hip pitch; 6..12 become its victims
+    r.ticks(n - 1u);
     EXPECT_EQ(r.c->sv.fault_mask, 0u);
     EXPECT_TRUE(r.events(LINK_EVENT_SERVO_FAULT).empty());
-    r.ticks(1); // the third poll (fault.no_reply_n = 3)
+    r.ticks(1); // the n-th poll
     EXPECT_EQ(r.c->sv.fault_mask, 1u << 4);
     auto ev = r.events(LINK_EVENT_SERVO_FAULT);
     ASSERT_EQ(ev.size(), 1u);
@@ -94,7 +95,7 @@ TEST(CtrlFaults, auto_recover_switches_to_the_recover_mode)
     for (unsigned id = 10; id <= 12; id++) {
         ctrl_test_servo(id).on_bus = false; // leg RR gone (damage case A)
     }
-    r.ticks(12);
+    r.ticks(3u * r.c->pval[CTRL_P_F_NOREPLY].u + 3u); // one suspect at a time (the chain rule)
     EXPECT_EQ(r.c->sv.fault_mask, 0x7u << 9);
     EXPECT_EQ(r.c->mode, LINK_MODE_SLMIC);
     auto mc = r.events(LINK_EVENT_MODE_CHANGED);
@@ -199,6 +200,48 @@ TEST(CtrlFaults, a_stalled_bus_is_not_taken_for_an_intermittent_first_servo)
     }
     EXPECT_EQ(r.c->sv.fault_mask, 0u);
     EXPECT_TRUE(r.events(LINK_EVENT_SERVO_FAULT).empty());
+}
+
+TEST(CtrlFaults, at_the_default_rate_an_intermittent_servo_fails_within_100_ms)
+{
+    // Half the answers lost at random (a loose connector), on every servo
+    // in turn and at every phase of the poll's rotation: at 200 Hz the rule
+    // sees 20 polls in 100 ms, where 50 Hz gave it 5 (ctrl.rate_hz default).
+    uint32_t lcg = 12345u;
+    auto coin = [&lcg]() {
+        lcg = lcg * 1664525u + 1013904223u;
+        return (lcg >> 16) & 1u;
+    };
+    unsigned named_silent = 0;
+    for (unsigned trial = 0; trial < 36u; trial++) {
+        ctrl_test_rig r;
+        r.rate_hz = 0;
+        armed_in(r, LINK_MODE_TROT);
+        r.ticks(trial % 12u); // another servo first in the poll's order
+        r.clear();
+        const uint8_t id = (uint8_t)(1u + trial % 12u);
+        unsigned ticks = 0, first_run = 0;
+        bool answered = false;
+        while (r.c->sv.fault_mask == 0u && ticks < 40u) {
+            bool lost = coin() != 0u;
+            answered = answered || !lost;
+            first_run += answered ? 0u : 1u;
+            ctrl_test_servo(id).no_reply = lost;
+            r.ticks(1);
+            ticks++;
+        }
+        EXPECT_EQ(r.c->sv.fault_mask, 1u << (id - 1u)) << "trial " << trial;
+        EXPECT_LE(ticks * r.period_us(), 100000u) << "trial " << trial;
+        auto ev = r.events(LINK_EVENT_SERVO_FAULT);
+        ASSERT_EQ(ev.size(), 1u);
+        // Named intermittent, unless its first fault.no_reply_n polls were all
+        // lost: then it went silent before it ever answered again (reason 1).
+        const bool silent_first = first_run >= r.c->pval[CTRL_P_F_NOREPLY].u;
+        EXPECT_EQ(ev[0].detail & 0xFFu, silent_first ? LINK_SERVO_FAULT_NO_RESPONSE : LINK_SERVO_FAULT_INTERMITTENT)
+            << "trial " << trial;
+        named_silent += silent_first ? 1u : 0u;
+    }
+    EXPECT_LE(named_silent, 2u); // about one in 256 starts with that run
 }
 
 TEST(CtrlFaults, one_miss_in_sixteen_polls_is_tolerated_two_are_not)

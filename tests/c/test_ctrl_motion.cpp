@@ -157,6 +157,22 @@ TEST(CtrlMotion, commands_are_slew_rate_limited)
     EXPECT_NEAR(ticks_to_deg(prev), -90.0f, 0.3f);
 }
 
+TEST(CtrlMotion, the_default_rate_is_200_hz_and_a_time_step_runs_its_ticks)
+{
+    ctrl_test_rig r;
+    r.rate_hz = 0; // the firmware's own default
+    r.boot();
+    EXPECT_EQ(r.get_param("ctrl.rate_hz").value.as.u16, 200u);
+    EXPECT_EQ(r.period_us(), 5000u);
+    ASSERT_EQ(r.ack_empty(LINK_MSG_ARM).err, CIQR_OK);
+    r.clear();
+    (void)ctrl_test_bus_take();
+    EXPECT_EQ(r.step(100000).err, CIQR_OK);
+    EXPECT_EQ(r.c->ticks, 20u); // a tick every 5 ms, the first 5 ms after boot
+    EXPECT_EQ(goal_writes(ctrl_test_bus_take()).size(), 20u);
+    EXPECT_EQ(r.c->overruns, 0u);
+}
+
 TEST(CtrlMotion, lockstep_time_step_runs_exactly_the_due_ticks)
 {
     ctrl_test_rig r;

@@ -98,10 +98,11 @@ def test_fil_ticks_drive_the_bus_at_the_control_rate_once_armed():
     link.arm()
     link.set_mode(Mode.STAND)
     writes_before = port.stats.writes
-    for _ in range(50):  # 0.2 s in 4 ms steps: 10 ticks of 20 ms
+    period_us = round(1e6 / link.param_value("ctrl.rate_hz"))
+    for _ in range(50):  # 0.2 s in 4 ms steps: 40 ticks of 5 ms at the default 200 Hz
         time_step(link, 4000)
     # every tick: one sync write of the goals and one sync read
-    assert port.stats.writes - writes_before == 2 * 10
+    assert port.stats.writes - writes_before == 2 * (200_000 // period_us)
     assert link.get_info().servo_responding == 0x0FFF
     assert all(s.torque_enabled for s in port.bus.servos)
 
@@ -249,5 +250,9 @@ def test_fil_next_due_us_is_the_next_tick_and_moves_only_when_the_firmware_runs(
     assert fw.next_due_us == period_us
     time_step(link, 1)  # the tick ran at its due time
     assert fw.next_due_us == 2 * period_us
+    # A slower rate: the next tick keeps its slot, the ones after it are 20 ms apart.
+    link.param_set("ctrl.rate_hz", 50)
+    time_step(link, period_us)
+    assert fw.next_due_us == 2 * period_us + 20_000
     link.set_telemetry_rate(100)  # telemetry every 10 ms comes first now
     assert fw.next_due_us == fw.time_us + 10_000

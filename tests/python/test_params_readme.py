@@ -20,5 +20,7 @@ def test_ctrl_readme_parameter_table_is_the_firmware_table():
 def test_ctrl_readme_check_catches_a_drifted_default():
     rows = G.render(G.firmware_table())
     row = "| `ctrl.rate_hz` | u16 | Hz | 10 .. 200 | "
-    text = G.README.read_text().replace(row + "50 |", row + "60 |")
+    readme = G.README.read_text()
+    default = readme.split(row, 1)[1].split(" |", 1)[0]
+    text = readme.replace(row + default + " |", row + str(int(default) + 10) + " |")
     assert G.updated(text, rows) != text

@@ -8,7 +8,7 @@ This is the studies' single evaluation seam, with two runners:
                0.5 s and runs the mode, talking Protocol 2.0 to the emulated
                servos; tilt comes from its own AHRS (telemetry roll, pitch).
   "open-loop"  the firmware's C gait generators (ciqr_host.core.gait) driven
-               without the firmware: each 50 Hz tick does what ctrl's tick does
+               without the firmware: each 200 Hz tick does what ctrl's tick does
                to a gait's targets (slew-rate limit, kin_clamp_deg(), one Sync
                Write on the world's bus). Kept as the reference the firmware
                runner can be checked against, and for gaits ctrl lacks.
@@ -28,7 +28,7 @@ from ..core import gait, kin
 
 #: The firmware's defaults (firmware/lib/ctrl/src/ctrl_params.c): ctrl.rate_hz
 #: and safety.max_speed_dps.
-CONTROL_RATE_HZ = 50.0
+CONTROL_RATE_HZ = 200.0
 MAX_JOINT_SPEED_DPS = 240.0
 #: Standing still before the gait starts, so every trial starts at rest on
 #: the ground (the world drops the robot from 0.5 mm).
@@ -141,7 +141,7 @@ def _run_open_loop(trial: GaitTrial) -> GaitTrialResult:
         next_tick_s = gait_t0_s
         for _ in range(steps):
             # Ticks fall on their own due times, as the firmware's lockstep
-            # scheduler runs them (240 Hz physics, 50 Hz control: 4.8 steps).
+            # scheduler runs them (240 Hz physics, 200 Hz control: 1.2 steps).
             if world.time_s >= next_tick_s - 1e-9:
                 wanted_deg = _gait_targets_deg(trial.gait, working_leg, world.time_s - gait_t0_s)
                 command_deg = command_deg + np.clip(wanted_deg - command_deg, -max_step_deg, max_step_deg)

@@ -89,12 +89,32 @@ struct ctrl_test_rig {
         reinit();
     }
 
+    /**
+     * The control rate the rig runs the firmware at, Hz: 50, the rate the
+     * tick counts of these tests are written in (ticks() of 20 ms), set
+     * after every boot without a link message. 0 keeps the firmware's own
+     * (the default, 200 Hz, or a stored value): the tests of the default rate.
+     */
+    uint16_t rate_hz = 50;
+
     /** ctrl_init() again on the same port state (a firmware restart). */
     void reinit()
     {
         (void)ctrl_test_decoder(/*reset=*/true);
         ASSERT_EQ(ctrl_init(c.get()), CIQR_OK);
+        if (rate_hz != 0) {
+            uint32_t old_period = period_us();
+            ASSERT_EQ(params_set_u32(&c->params, CTRL_P_CTRL_RATE, rate_hz), CIQR_OK);
+            c->tick_due_us = c->tick_due_us - old_period + period_us(); /* the first tick one new period after boot */
+        }
         collect();
+    }
+
+    /** One control period at the firmware's ctrl.rate_hz, us (ctrl_period_us). */
+    uint32_t period_us() const
+    {
+        uint32_t hz = c->pval[CTRL_P_CTRL_RATE].u;
+        return (1000000u + hz / 2u) / hz;
     }
 
     void collect()
@@ -292,11 +312,11 @@ struct ctrl_test_rig {
 
     uint32_t imu_t_us = 0; ///< time of the last settle_heading() sample
 
-    /** Lockstep ticks of 20 ms (default rate 50 Hz). */
+    /** Lockstep ticks of one control period each (20 ms at the rig's 50 Hz). */
     void ticks(unsigned n)
     {
         for (unsigned i = 0; i < n; i++) {
-            link_ack_t a = step(20000);
+            link_ack_t a = step(period_us());
             EXPECT_EQ(a.err, CIQR_OK);
         }
     }

@@ -9,7 +9,12 @@
  * unit tests; only the hal.h port differs. All state lives in a caller-owned
  * ctrl_t (no heap, no globals except the one instance behind ctrl_app_*()).
  *
- * ---- One control tick (ctrl.rate_hz, default 50 Hz) -------------------------
+ * ---- One control tick (ctrl.rate_hz, default 200 Hz) ------------------------
+ *
+ * 200 Hz is the bus's pace: a sync write and a sync read of twelve XL-320s
+ * take about 4 ms at 1 Mbps (249 Hz at most), and at 200 Hz the servos follow
+ * the gaits' curves instead of 20 ms steps, and the fault rules see 20 polls
+ * in 100 ms (an intermittent servo is named within that).
  *
  *   gait targets of the mode (deg) -> lost legs folded -> slew-rate limit
  *   (safety.max_speed_dps) -> kin_clamp_deg() (joint limits, always) ->
@@ -43,7 +48,9 @@
  * failed by tracking is taken back too and fails again if still stuck.)
  *
  * Fault detection, per servo (bit i = joint index i = servo ID i + 1):
- *  - no usable answer in fault.no_reply_n consecutive sync reads. The XL-320
+ *  - no usable answer in fault.no_reply_n consecutive sync reads (8: 40 ms
+ *    at 200 Hz; a servo losing half its answers is then named intermittent,
+ *    not silent, unless its first 8 polls are all lost: 1 in 256). The XL-320
  *    chain rule applies: once a listed servo stays silent none of the later
  *    ones answers, so only the FIRST missing ID in request order is counted
  *    (the suspect); the silent servos after it are victims and are not

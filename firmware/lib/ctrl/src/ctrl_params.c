@@ -14,7 +14,7 @@
 #define R PARAMS_FLAG_REBOOT
 
 const params_desc_t ctrl_param_table[CTRL_PARAM_COUNT] = {
-    [CTRL_P_CTRL_RATE] = PARAMS_DESC_U16("ctrl.rate_hz", "Hz", 10u, 200u, 50u, 0u, "Control tick rate: gait, servo write and read"),
+    [CTRL_P_CTRL_RATE] = PARAMS_DESC_U16("ctrl.rate_hz", "Hz", 10u, 200u, 200u, 0u, "Control tick rate: gait, servo write and read"),
     [CTRL_P_TELEM_RATE] = PARAMS_DESC_U16("telem.rate_hz", "Hz", 0u, CTRL_TELEM_RATE_MAX_HZ, 10u, 0u, "Telemetry rate, 0 = off (TELEMETRY_CONFIG sets it)"),
     [CTRL_P_TROT_PERIOD] = PARAMS_DESC_F32("trot.period_s", "s", 0.2f, 5.0f, 0.8f, 0u, "Trot cycle period"),
     [CTRL_P_TROT_STRIDE] = PARAMS_DESC_F32("trot.stride_deg", "deg", -40.0f, 40.0f, 15.0f, 0u, "Trot hip-yaw stride, forward-positive"),
@@ -43,7 +43,7 @@ const params_desc_t ctrl_param_table[CTRL_PARAM_COUNT] = {
     [CTRL_P_SL_WGAIN] = PARAMS_DESC_F32("slmic.w_gain", "", 0.1f, 10.0f, 1.0f, 0u, "Gain on the learner's fin widths (paper preset: 1)"),
     [CTRL_P_SL_STRIDE] = PARAMS_DESC_F32("slmic.stride_cm", "cm", 0.0f, 20.0f, 5.0f, 0u, "Nominal progress per fin cycle when no position fix"),
     [CTRL_P_SEQ_HOLD] = PARAMS_DESC_F32("seq.hold_s", "s", 0.001f, 65.535f, 0.2f, 0u, "Hold of each sequence action (SEQUENCE_SET sets it)"),
-    [CTRL_P_F_NOREPLY] = PARAMS_DESC_U8("fault.no_reply_n", "", 1u, 255u, 3u, 0u, "Polls without a usable answer before a servo fails"),
+    [CTRL_P_F_NOREPLY] = PARAMS_DESC_U8("fault.no_reply_n", "", 1u, 255u, 8u, 0u, "Polls without a usable answer before a servo fails"),
     [CTRL_P_F_TRACK_DEG] = PARAMS_DESC_F32("fault.track_deg", "deg", 1.0f, 300.0f, 20.0f, 0u, "Tracking error that starts a tracking fault"),
     [CTRL_P_F_TRACK_MS] = PARAMS_DESC_U16("fault.track_ms", "ms", 20u, 60000u, 500u, 0u, "How long the tracking error must last"),
     [CTRL_P_F_TEMP] = PARAMS_DESC_U8("fault.temp_c", "degC", 30u, 100u, 60u, 0u, "Present temperature above which a servo fails"),
