@@ -12,12 +12,22 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ciqr_sim.gym_env  # noqa: F401 - registers the ids
+from ciqr_host.core.fil import Firmware
 from ciqr_host.core.qlearn import import_table
 from ciqr_host.core.qlearn import reward_err as ql_reward_err
 from ciqr_host.qtable import QTable
 from ciqr_host.studies.recover import SETTLE_S, RecoverSettings, run_recovery
 from ciqr_sim.gym_agent import SlmicAgent, train
+from ciqr_sim.fil import boot_firmware, lockstep_link
 from ciqr_sim.gym_env import ENV_IDS, RecoverEnv, firmware_facts
+
+
+def _firmware_default(name: str) -> float:
+    """A parameter's default, from a freshly booted firmware."""
+    with Firmware() as firmware:
+        link = lockstep_link(firmware)
+        boot_firmware(link)
+        return float(link.param_value(name))
 
 
 def rollout(env, seed, actions):
@@ -119,10 +129,12 @@ def test_gym_env_reward_is_the_firmwares_eq20_24_and_swappable():
         # R = R_a + R_s of Eq. 20-24 (the tuned preset's linear R_s of the error reached) under the
         # firmware's settings, by the C learner's own function.
         settings = import_table(first["firmware_qtable"]).settings
-        # ... with the R_a target slmic.target_auto (2.5) took from this first cycle's progress:
-        # 2.5 x the mean of slmic.target_cm / 2.5 weighing as 4 cycles and this one.
+        # ... with the R_a target slmic.target_auto (k) took from this first cycle's progress:
+        # k x the mean of slmic.target_cm / k weighing as 4 cycles and this one.
+        k = _firmware_default("slmic.target_auto")
+        assert k > 0
         fresh_target = settings.distance_target_cm
-        assert info["reward_target_cm"] == pytest.approx(2.5 * (fresh_target / 2.5 * 4 + info["progress_cm"]) / 5,
+        assert info["reward_target_cm"] == pytest.approx(k * (fresh_target / k * 4 + info["progress_cm"]) / 5,
                                                          rel=1e-6)
         settings.distance_target_cm = info["reward_target_cm"]
         assert reward == info["reward_firmware"] == pytest.approx(

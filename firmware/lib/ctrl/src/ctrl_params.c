@@ -101,7 +101,7 @@ const params_desc_t ctrl_param_table[CTRL_PARAM_COUNT] = {
     [CTRL_P_SL_HEADING_LINEAR] = PARAMS_DESC_BOOL("slmic.heading_linear", 1u, 0u, "R_s = -10 abs(course error) / 25 deg (0: Table 3's steps)"),
     [CTRL_P_SL_EDGE_REFLEX] = PARAMS_DESC_BOOL("slmic.edge_reflex", 1u, 0u, "Past S0/S6 take the widest turn back, not the S1/S5 row"),
     [CTRL_P_LINK_BAUD] = PARAMS_DESC_U32("link.baud", "baud", 9600u, 2000000u, 115200u, R, "Host link UART rate at start-up (1000000: 200 Hz telemetry)"),
-    [CTRL_P_SL_TARGET_AUTO] = PARAMS_DESC_F32("slmic.target_auto", "", 0.0f, 10.0f, 2.5f, 0u, "R_a target: this x mean cycle progress (0: slmic.target_cm)"),
+    [CTRL_P_SL_TARGET_AUTO] = PARAMS_DESC_F32("slmic.target_auto", "", 0.0f, 10.0f, 2.0f, 0u, "R_a target: this x mean cycle progress (0: slmic.target_cm)"),
 };
 
 #undef F
