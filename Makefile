@@ -95,10 +95,13 @@ fuzz-short: fuzz-build
 
 # The fault campaign against the POSIX firmware and the simulator (the short
 # version runs in make test: tests/python/test_faults_campaign.py).
+# The simulator sections run in FAULTS_WORKERS processes (default: one per core).
 FAULTS_ARGS ?=
+FAULTS_WORKERS ?= $(shell nproc)
 faults: venv core
 	CIQR_CORE_LIB=$(abspath $(BUILD))/host/libciqr_core.so CIQR_SIM_LIB=$(abspath $(BUILD))/host/libciqr_simbus.so \
-		CIQR_FW_POSIX=$(abspath $(BUILD))/host/ciqr_fw_posix $(PY) tools/faults.py --out out/faults $(FAULTS_ARGS)
+		CIQR_FW_POSIX=$(abspath $(BUILD))/host/ciqr_fw_posix $(PY) tools/faults.py --out out/faults \
+		--workers $(FAULTS_WORKERS) $(FAULTS_ARGS)
 
 # The headline on the simulated robot, firmware in the loop: a servo dies
 # mid-trot and the robot recovers by itself. First the damage library's entry

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The fault campaign (`make faults`): the firmware against what breaks.
 
-    tools/faults.py --out out/faults [--quick] [--healthy-s S] [--cuts N] [--only a,b]
+    tools/faults.py --out out/faults [--quick] [--healthy-s S] [--cuts N] [--only a,b] [--workers N]
 
 Runs the matrix against the POSIX firmware (ciqr_fw_posix, $CIQR_FW_POSIX)
 and the simulator with the firmware in the loop, and writes report.md and
@@ -30,13 +30,19 @@ recovered, and how long that took:
 - silence:  host silence on every link.on_silence setting (POSIX firmware in
             real time on the simulated bus): what the firmware did and when.
 
+The servo and healthy cases are independent simulations: --workers N runs
+them in N processes (each its own firmware and world, seeded as in one
+process), with the same rows in the same order as one process gives.
+
 Exit status 1 when a case failed its check (a missed fault, a false
 positive, a lost acknowledged save, a wrong value accepted, a reset).
 """
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import json
+import multiprocessing
 import os
 import random
 import shutil
@@ -538,6 +544,23 @@ def write_report(out: Path, results: dict) -> None:
     (out / "report.md").write_text("\n".join(md))
 
 
+def _in_workers(workers: int, fn, arg_tuples: list[tuple]) -> list[dict]:
+    """fn(*args) for each tuple, in order: in this process, or in `workers`
+    spawned processes (no fork of a process holding PyBullet and the
+    firmware libraries) that get this process's PARAMS."""
+    if workers <= 1 or len(arg_tuples) <= 1:
+        return [fn(*a) for a in arg_tuples]
+    ctx = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx, initializer=_set_params,
+                                                initargs=(dict(PARAMS),)) as pool:
+        return list(pool.map(fn, *zip(*arg_tuples)))
+
+
+def _set_params(params: dict) -> None:
+    PARAMS.clear()
+    PARAMS.update(params)
+
+
 def _partial(out: Path, results: dict, t0: float) -> None:
     """The report so far (a later section that dies leaves the earlier ones on disk)."""
     if any(k in results for k in ("servo", "healthy", "powercut", "link")):
@@ -556,8 +579,12 @@ def main() -> int:
     ap.add_argument("--cases", default=None, help="comma-separated damage cases of the healthy section")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="a firmware parameter for every servo and healthy case (repeatable)")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="processes for the servo and healthy sections (default 1)")
     ap.add_argument("--firmware", default=os.environ.get("CIQR_FW_POSIX", str(REPO / "build/host/ciqr_fw_posix")))
     args = ap.parse_args()
+    if args.workers < 1:
+        ap.error(f"--workers {args.workers}: must be at least 1")
     sections = [s for s in args.only.split(",") if s]
     for item in args.param:
         name, sep, value = item.partition("=")
@@ -578,10 +605,8 @@ def main() -> int:
             rows = []
             kinds = tuple(args.kinds.split(",")) if args.kinds else SERVO_FAULT_KINDS
             for kind in kinds:
-                for gait in gaits:
-                    for sid in ids:
-                        for at in phases:
-                            rows.append(servo_case(kind, gait, sid, at))
+                rows += _in_workers(args.workers, servo_case,
+                                    [(kind, gait, sid, at) for gait in gaits for sid in ids for at in phases])
                 print(f"servo {kind}: {sum(r.get('detected', False) for r in rows if r['kind'] == kind)} detected",
                       flush=True)
             results["servo"] = rows
@@ -597,7 +622,7 @@ def main() -> int:
             cases = ("none", "C") if args.quick else DAMAGE_CASES
             gaits = tuple(args.gaits.split(",")) if args.gaits else gaits
             cases = tuple(args.cases.split(",")) if args.cases else cases
-            rows = [healthy_case(g, c, duration) for g in gaits for c in cases]
+            rows = _in_workers(args.workers, healthy_case, [(g, c, duration) for g in gaits for c in cases])
             results["healthy"] = rows
             for r in rows:
                 if r.get("false_positives"):

@@ -47,3 +47,23 @@ def test_short_fault_campaign_detects_every_fault_and_loses_nothing_acknowledged
     assert all(r["reaction_ms"] is None or r["reaction_ms"] >= 500 for r in report["silence"])
     md = (tmp_path / "report.md").read_text()
     assert "## Servo faults" in md and "## Power cuts during saves" in md and "all checks passed" in md
+
+
+def test_campaign_workers_give_the_rows_of_one_process(tmp_path):
+    # The simulator sections in two spawned processes: the same rows, in the same order.
+    def rows(workers):
+        out = tmp_path / f"w{workers}"
+        proc = subprocess.run([sys.executable, str(REPO / "tools" / "faults.py"), "--quick", "--out", str(out),
+                               "--only", "servo,healthy", "--kinds", "silent,jammed", "--cases", "none,C",
+                               "--healthy-s", "2", "--param", "fault.no_reply_n=4", "--workers", str(workers)],
+                              capture_output=True, text=True, env=dict(os.environ), timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        report = json.loads((out / "report.json").read_text())
+        return report["servo"], report["healthy"]
+
+    one, two = rows(1), rows(2)
+    assert len(one[0]) == 6 and len(one[1]) == 10  # 2 kinds x 3 servos; 5 gaits x 2 cases
+    assert all(r["detected"] for r in one[0])
+    # The workers ran with --param too: 4 silent polls at 200 Hz, not the default 8.
+    assert all(r["latency_ms"] < 25.0 for r in one[0] if r["kind"] == "silent")
+    assert two == one
