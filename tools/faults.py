@@ -177,7 +177,14 @@ class _Posix:
                 raise RuntimeError(f"ciqr_fw_posix did not start: {self.proc.stderr.read()}")
         host_port = spec.split()[1].removeprefix("tcp:")
         self.client = LinkClient(f"socket://{host_port}", retries=0, save_timeout_s=5.0)
-        self.client.connect()
+        # INFO is safe to ask again: on a loaded machine the first answer of a
+        # just-started process can take longer than one timeout. Every later
+        # request gets no retry (a save is sent once, and counted as such).
+        self.client.retries = 5
+        try:
+            self.client.connect()
+        finally:
+            self.client.retries = 0
 
     def close(self) -> int:
         self.client.close()
