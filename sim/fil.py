@@ -51,6 +51,15 @@ the same order and handles every frame at the same firmware time, so
 the run is the one of delivering every step (a test holds them bit for bit
 together), for a fifth of the calls.
 
+The loop in C: with the world stepped natively (sim/native_world.py) and
+the firmware in process, step() runs in sim/native/fil_loop.c: the frames
+are built and framed there, handed to fil_exchange() at the firmware's due
+times, and Python runs only when the firmware said something (its output
+goes to the link client, which decodes it in C too: NativeFrameDecoder) or
+the IMU needs noise. The Python loop below stays the reference and the path
+for everything else (a wrapped World.step, acked time steps, a firmware in
+another process); tests/python/test_fil_loop.py holds the two together.
+
 Same settings, same trajectory, bit for bit: nothing here reads a clock or
 an unseeded generator.
 """
@@ -73,7 +82,9 @@ from ciqr_host.link.transport import ExchangeTransport
 
 from . import dxl_protocol as dxl
 from .damage import JOINTS_PER_LEG
-from .native_bus import NativeFrameEncoder, NativeLockstepPort, NativeServoBus, native_available
+from .native_bus import NativeFrameDecoder, NativeFrameEncoder, NativeLockstepPort, NativeServoBus, native_available
+from .native_fil import DONE, LOST, NEED_NOISE, OUTPUT, NativeFilLoop, native_loop_available
+from .native_imu import MAX_SAMPLES_PER_STEP
 from .servo_bus import ServoBus
 from .world import World, WorldSettings
 from .xl320 import ITEMS
@@ -355,9 +366,13 @@ def lockstep_link(firmware, url: str = "fil://", before_write=None, on_unsolicit
     when called: in process (core.fil.Firmware) or a lockstep program
     (sil.FirmwareProcess). Its seq counter starts at 0, so a run is the same
     run every time; nothing is retried, since such a firmware has answered
-    when its exchange() returns (ExchangeTransport)."""
-    return LinkClient(transport=ExchangeTransport(firmware, url, before_write), first_seq=0, retries=0,
-                      on_unsolicited=on_unsolicited, unsolicited_queue_len=unsolicited_queue_len)
+    when its exchange() returns (ExchangeTransport). With the simulator's
+    native library it decodes in C (NativeFrameDecoder)."""
+    client = LinkClient(transport=ExchangeTransport(firmware, url, before_write), first_seq=0, retries=0,
+                        on_unsolicited=on_unsolicited, unsolicited_queue_len=unsolicited_queue_len)
+    if native_available():
+        client.decoder = NativeFrameDecoder()  # the firmware's own decoder, in C: the same frames and counters
+    return client
 
 
 def boot_firmware(link: LinkClient) -> Info:
@@ -475,6 +490,10 @@ class FirmwareInTheLoop:
         if not self._queued:
             return
         self._flush_queued()
+        self._take_answers()
+
+    def _take_answers(self) -> None:
+        """deliver()'s second half: what the firmware said, to the link client."""
         link = self.link
         stats = link.stats
         refused, undecodable = stats.stream_rejections, stats.undecodable
@@ -518,6 +537,10 @@ class FirmwareInTheLoop:
         Frames reach the firmware by next-event delivery (module docstring)
         unless ack_time_steps is set or the firmware cannot say when it is
         due (a process): then each step's frames go at once."""
+        loop = self._native_loop()
+        if loop is not None:
+            self._step_native(loop, n)
+            return
         world, fw, s, stats = self.world, self.firmware, self.settings, self.stats
         sample_period_s = 1.0 / s.sample_rate_hz if s.sample_rate_hz > 0 else math.inf
         step_flags = FLAG_ACK_REQ if s.ack_time_steps else 0
@@ -598,6 +621,76 @@ class FirmwareInTheLoop:
             stats.position_fixes += fixes
             stats.frames_out += imu_samples + fixes + time_steps
         deliver()
+
+    def _native_loop(self) -> NativeFilLoop | None:
+        """The loop in C (sim/native/fil_loop.c) when this run can take it:
+        the world stepped natively (native servos and IMU, no fault
+        injector), the in-process firmware, next-event delivery, and neither
+        World.step nor the firmware's exchange wrapped (the bench's split
+        wraps them); else None, and step() runs the loop in Python. The two
+        give the same run, bit for bit (tests/python/test_fil_loop.py)."""
+        world, fw = self.world, self.firmware
+        stepper = world.native_stepper
+        if (stepper is None or world.fault_injector is not None or self.settings.ack_time_steps
+                or type(fw) is not Firmware or "exchange" in vars(fw) or "step" in vars(world)
+                or self.settings.sample_rate_hz <= 0 or len(world.imu_samples) > MAX_SAMPLES_PER_STEP
+                or not native_loop_available()):
+            return None
+        loop = self.__dict__.get("_c_loop")
+        if loop is None or loop.stepper is not stepper or loop.firmware is not fw:
+            loop = self._c_loop = NativeFilLoop(stepper, fw)  # a world.reset() builds a new stepper
+        return loop
+
+    def _step_native(self, loop: NativeFilLoop, n: int) -> None:
+        """step(n) through the C loop; what it hands back is done here, as
+        the Python loop does it at the same point of the run."""
+        world, fw, s, stats, transport = self.world, self.firmware, self.settings, self.stats, self.transport
+        L = loop.state
+        L.dt_s, L.boot_s, L.sample_period_s = self._dt_s, self._boot_sim_s, 1.0 / s.sample_rate_hz
+        L.send_fix, L.stop_after_exchange = int(s.send_position_fix), int(fw.calls_python)
+        L.time_s, L.next_sample_s = world.time_s, self._next_sample_s
+        L.now_us = self._fw_us(world.time_s)
+        L.physics_pending = L.queued = 0
+        if world.imu_samples:
+            loop.put_samples(world.take_imu_samples())
+        left = n
+        steps = imu_samples = fixes = time_steps = 0
+        try:
+            while True:
+                # What Python did since the last return (a request's seq, its due time) goes in.
+                L.seq, L.due_us = self._seq, self._due_us
+                status = loop.run(left)
+                done = L.steps_done
+                left -= done
+                steps += done
+                imu_samples += L.imu_samples
+                fixes += L.fixes
+                time_steps += L.time_steps
+                world.time_s = L.time_s
+                world.steps_taken += done
+                self._seq, transport.due_us, self._queued_target_us = L.seq, L.due_us, L.queued_target_us
+                if L.n_traj:
+                    self._traj.extend(loop.take_traj())
+                if status == DONE:
+                    break
+                if status == OUTPUT or status == LOST:
+                    fw.raise_callback_error()  # where Firmware.exchange would raise it
+                    out = loop.output()
+                    if out:
+                        transport.sink(out)
+                    if status == LOST:
+                        self._lost_step()
+                    self._take_answers()
+                elif status == NEED_NOISE:
+                    world.native_stepper.ensure_noise()
+        finally:
+            self._next_sample_s = L.next_sample_s
+            if L.n_samples:
+                world.imu_samples = loop.take_samples()
+            stats.steps += steps
+            stats.imu_samples += imu_samples
+            stats.position_fixes += fixes
+            stats.frames_out += imu_samples + fixes + time_steps
 
     def _deliver_acked(self, step_seq: int) -> None:
         """deliver(), the firmware's clock checked by the ACK of TIME_STEP `step_seq`."""

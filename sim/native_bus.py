@@ -20,11 +20,13 @@ NativeServoBus is refused.
 from __future__ import annotations
 
 import ctypes
+import struct
 from functools import lru_cache
 from pathlib import Path
 
 from ciqr_host.core import built_library_path, load_built_library
 from ciqr_host.errors import CiqrError
+from ciqr_host.link.framing import FRAME_MAX_RAW_LEN, FRAME_MIN_RAW_LEN, DecoderStats, Drop, Frame
 
 from .joint_backend import JointState
 from .servo_bus import BusSettings
@@ -38,6 +40,8 @@ REPLY_CAPACITY = 128 * 1024
 SIM_LIB_ENV = "CIQR_SIM_LIB"
 
 _c = ctypes
+#: A frame's record in xlf_decode's output, after its outcome byte: version, type, flags, seq, payload length.
+_DECODED_HEADER = struct.Struct("<BBBHH")
 
 
 class _Model(ctypes.Structure):
@@ -110,6 +114,8 @@ def _lib() -> ctypes.CDLL:
         "xlb_port_write": ([vp, i64, _c.c_char_p, sz], None),
         "xlb_port_read": ([vp, i64, sz, i64, vp, sz], sz),
         "xlf_encode_records": ([_c.c_char_p, sz, vp, sz], sz),
+        "xlf_decoder_size": ([], sz), "xlf_decoder_init": ([vp, sz], _c.c_int), "xlf_decoder_reset": ([vp], None),
+        "xlf_decode": ([vp, _c.c_char_p, sz, vp, sz, vp], sz), "xlf_decoder_stats": ([vp, vp], None),
     }
     for name, (argtypes, restype) in signatures.items():
         fn = getattr(lib, name, None)
@@ -407,3 +413,64 @@ class NativeFrameEncoder:
         if n == 0 and records:
             raise CiqrError("malformed link records for the native frame encoder")
         return ctypes.string_at(self._buf, n)  # (.raw would copy the whole buffer first)
+
+
+class NativeFrameDecoder:
+    """framing.FrameDecoder in C: the firmware's own streaming decoder
+    (link_decoder_t, through sim/native/link_frames.c), which FrameDecoder
+    is the twin of (same outcomes, same counters), behind FrameDecoder's
+    interface (feed, feed_events, reset, stats). The simulators' link client
+    decodes the firmware's output with it: no Python per byte."""
+
+    #: xlf_decode's output room (a multiple of XLF_DECODED_MAX).
+    OUT_BYTES = 16 * (8 + 512)
+
+    def __init__(self, max_frame_len: int = FRAME_MAX_RAW_LEN) -> None:
+        if max_frame_len < FRAME_MIN_RAW_LEN:
+            raise ValueError(f"max_frame_len must be at least {FRAME_MIN_RAW_LEN}")
+        lib = _lib()
+        self.limit = min(max_frame_len, FRAME_MAX_RAW_LEN)
+        self._memory = _Memory(lib.xlf_decoder_size())
+        self._handle = self._memory.address
+        if lib.xlf_decoder_init(self._handle, self.limit) != 0:
+            raise CiqrError("the native frame decoder refused its limit")
+        self._decode, self._stats_of, self._reset = lib.xlf_decode, lib.xlf_decoder_stats, lib.xlf_decoder_reset
+        self._out = ctypes.create_string_buffer(self.OUT_BYTES)
+        self._consumed = ctypes.c_size_t()
+        self._consumed_address = ctypes.addressof(self._consumed)
+        self._counters = (ctypes.c_uint32 * 6)()
+
+    @property
+    def stats(self) -> DecoderStats:
+        """The C decoder's counters (a fresh DecoderStats each time)."""
+        self._stats_of(self._handle, self._counters)
+        return DecoderStats(*self._counters)
+
+    def reset(self) -> None:
+        """Forget a partly received frame; counters are kept."""
+        self._reset(self._handle)
+
+    def feed(self, data: bytes) -> list[Frame]:
+        """Feed bytes; returns the frames they completed (drops only counted)."""
+        return [e for e in self.feed_events(data) if isinstance(e, Frame)]
+
+    def feed_events(self, data: bytes) -> list[Frame | Drop]:
+        """Feed bytes; returns every outcome they completed, frames and drops, in order."""
+        data = bytes(data)
+        events: list[Frame | Drop] = []
+        out, header = self._out, _DECODED_HEADER
+        while data:
+            n = self._decode(self._handle, data, len(data), out, self.OUT_BYTES, self._consumed_address)
+            raw = ctypes.string_at(out, n)
+            i = 0
+            while i < n:
+                rx = raw[i]
+                if rx == 1:
+                    version, msg_type, flags, seq, length = header.unpack_from(raw, i + 1)
+                    events.append(Frame(version, msg_type, flags, seq, raw[i + 8:i + 8 + length]))
+                    i += 8 + length
+                else:
+                    events.append(Drop(rx))
+                    i += 1
+            data = data[self._consumed.value:]
+        return events

@@ -125,7 +125,7 @@ def _world_lib() -> ctypes.CDLL:
                                  ctypes.c_int),
                   "xlw_step": ([vp, i64, ctypes.c_double, vp, vp, sz, vp, sz], i64),
                   "xlw_sense": ([vp], ctypes.c_int), "xlw_time_bullet": ([vp, ctypes.c_int], None),
-                  "xlw_bullet_cpu_s": ([vp], ctypes.c_double)}
+                  "xlw_bullet_cpu_s": ([vp], ctypes.c_double), "xlw_clock_pair_s": ([vp], ctypes.c_double)}
     for name, (argtypes, restype) in signatures.items():
         fn = getattr(lib, name, None)
         if fn is None:
@@ -213,6 +213,10 @@ class NativeStepper:
         samples += ImuSample.many(block)
         self._count.value = 0
 
+    def ensure_noise(self) -> None:
+        """Noise for one more step in the IMU (the C fil loop asks, XFL_NEED_NOISE)."""
+        self._imu.ensure_noise(MAX_SAMPLES_PER_STEP)
+
     def sense(self) -> None:
         """The joints' present states to the servos (after a reset)."""
         if self._lib.xlw_sense(self.handle) != 0:
@@ -221,6 +225,11 @@ class NativeStepper:
     def time_bullet(self, on: bool = True) -> None:
         """Time the stepSimulation calls from now on (the bench's split)."""
         self._lib.xlw_time_bullet(self.handle, int(on))
+
+    @property
+    def clock_pair_s(self) -> float:
+        """What the timer's two clock reads add to each timed step (left out of bullet_cpu_s)."""
+        return self._lib.xlw_clock_pair_s(self.handle)
 
     @property
     def bullet_cpu_s(self) -> float:

@@ -39,12 +39,15 @@ RTF = simulated seconds / seconds taken; "cpu" divides by this process's CPU
 time, which a loaded machine disturbs far less than the wall clock. Each
 runner runs once per round, round robin, and its fastest run is kept. The fil runs are timed whole,
 as a study runs them; one more fil run, timed inside, splits the time into
-World.step(), the firmware exchange (C code, ctypes, the bus callbacks and
-the servo emulator answering them) and the bridge's own Python (frames,
-truth, bookkeeping, and that timing's own cost).
+World.step(), the firmware exchange (C code, the bus callbacks and the servo
+emulator answering them) and the bridge (frames, truth, bookkeeping: in C,
+sim/native/fil_loop.c, with Python only where the firmware said something;
+and that timing's own cost). --param passes firmware parameters to the fil
+and sil runs (e.g. ctrl.rate_hz=200).
 
     CIQR_CORE_LIB=build/host/libciqr_core.so .venv/bin/python tools/bench_sim.py
     ... --duration 5 --repeat 1 --profile     # where the fil loop spends its time
+    ... --param ctrl.rate_hz=200              # the firmware's control at 200 Hz
 """
 
 from __future__ import annotations
@@ -142,7 +145,8 @@ def _fil_session(args):
     from ciqr_sim.fil import FilSettings, FirmwareInTheLoop
     from ciqr_sim.world import WorldSettings
 
-    return _start(FirmwareInTheLoop(FilSettings(world=WorldSettings(robot=args.robot, damage=args.damage))), args)
+    return _start(FirmwareInTheLoop(FilSettings(world=WorldSettings(robot=args.robot, damage=args.damage),
+                                                params=dict(args.param))), args)
 
 
 def _writable_items():
@@ -292,9 +296,14 @@ def run_fil(args) -> Timing:
 def fil_split(args) -> dict[str, float]:
     """Where a fil run's CPU time goes, from one more run with World.step()
     and the firmware exchange timed: seconds in each, and the rest (the
-    bridge's Python, plus this timing's own cost, ~1 us per call)."""
+    bridge: the C loop's frames and Python's share, plus this timing's own
+    cost, ~0.4 us per timed call). A run through the C loop
+    (sim/native/fil_loop.c) is timed by the loop itself."""
     fil = _fil_session(args)
     try:
+        loop = fil._native_loop()
+        if loop is not None:
+            return _native_fil_split(fil, loop, args)
         spent = {"world": 0.0, "exchange": 0.0, "exchanges": 0}
         world_step, exchange = fil.world.step, fil.firmware.exchange
         clock = time.process_time  # CPU time: the split must not move with the machine's load
@@ -318,9 +327,25 @@ def fil_split(args) -> dict[str, float]:
         _, cpu, _ = _timed(lambda: fil.run(args.duration))
         spent["bridge"] = cpu - spent["world"] - spent["exchange"]
         spent["bullet"] = stepper.bullet_cpu_s if stepper is not None else float("nan")
+        spent["clock_pair_s"] = stepper.clock_pair_s if stepper is not None else float("nan")
         return spent
     finally:
         fil.close()
+
+
+def _native_fil_split(fil, loop, args) -> dict[str, float]:
+    """fil_split() of a run through the C loop (sim/native/fil_loop.c): the
+    loop times its physics steps and its deliveries itself (thread CPU time)."""
+    state, stepper = loop.state, fil.world.native_stepper
+    state.timed = 1
+    state.world_cpu_s = state.exchange_cpu_s = 0.0
+    stepper.time_bullet()
+    deliveries = state.deliveries
+    _, cpu, _ = _timed(lambda: fil.run(args.duration))
+    spent = {"world": state.world_cpu_s, "exchange": state.exchange_cpu_s, "bullet": stepper.bullet_cpu_s,
+             "exchanges": state.deliveries - deliveries, "clock_pair_s": stepper.clock_pair_s}
+    spent["bridge"] = cpu - spent["world"] - spent["exchange"]
+    return spent
 
 
 def _stepping_reason(args) -> str:
@@ -338,7 +363,8 @@ def run_sil(args) -> Timing:
     from ciqr_sim.sil import SilSettings, SoftwareInTheLoop
     from ciqr_sim.world import WorldSettings
 
-    with SoftwareInTheLoop(SilSettings(world=WorldSettings(robot=args.robot, damage=args.damage))) as sil:
+    with SoftwareInTheLoop(SilSettings(world=WorldSettings(robot=args.robot, damage=args.damage),
+                                       params=dict(args.param))) as sil:
         pid = sil.firmware.proc.pid
         if hasattr(os, "sched_setaffinity"):
             os.sched_setaffinity(pid, os.sched_getaffinity(0))
@@ -368,6 +394,21 @@ TARGET_SIL_OVER_FIL = 1.5
 SLOTS = ("sil",)
 
 
+def _param(text: str) -> tuple[str, bool | int | float]:
+    """NAME=VALUE of --param: the value as an int, a float or true/false."""
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE")
+    if value.lower() in ("true", "false"):
+        return name, value.lower() == "true"
+    for kind in (int, float):
+        try:
+            return name, kind(value)
+        except ValueError:
+            pass
+    raise argparse.ArgumentTypeError(f"{text!r}: the value must be a number or true/false")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run (default 20)")
@@ -377,6 +418,9 @@ def main() -> int:
     parser.add_argument("--damage", default="none", help="damage case (default none)")
     parser.add_argument("--mode", default="trot", help="firmware mode of the fil run (default trot)")
     parser.add_argument("--only", default=",".join(RUNNERS), help="comma list of runners")
+    parser.add_argument("--param", action="append", default=[], type=_param, metavar="NAME=VALUE",
+                        help="a firmware parameter for the fil and sil runs (PARAM_SET at start), e.g. "
+                             "ctrl.rate_hz=200; repeatable")
     parser.add_argument("--profile", action="store_true", help="cProfile the fil run (stderr)")
     parser.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
     args = parser.parse_args()
@@ -394,7 +438,8 @@ def main() -> int:
             if name not in results or t.cpu_s < results[name].cpu_s:
                 results[name] = t
 
-    print(f"{args.duration:g} s of {args.robot} ({args.damage}), DIRECT, one core, best of {args.repeat}:")
+    params = "".join(f", {name}={value}" for name, value in args.param)
+    print(f"{args.duration:g} s of {args.robot} ({args.damage}{params}), DIRECT, one core, best of {args.repeat}:")
     print(f"  {'runner':<10} {'RTF wall':>9} {'RTF cpu':>8} {'cpu ms per sim s':>17}")
     for name in list(RUNNERS) + [s for s in SLOTS if s not in RUNNERS]:
         t = results.get(name)
@@ -412,7 +457,8 @@ def main() -> int:
               f"firmware exchange (C + bus emulator) {per['exchange']:.1f} ms, bridge {per['bridge']:.1f} ms")
         if split["bullet"] == split["bullet"]:
             per_bullet = 1000 * split["bullet"] / fil.sim_s
-            print(f"  of World.step, stepSimulation itself (timed in C, the native stepper): {per_bullet:.1f} ms: "
+            print(f"  of World.step, stepSimulation itself (timed in C, the native stepper; the clock's own "
+                  f"{1e9 * split['clock_pair_s']:.0f} ns a step left out): {per_bullet:.1f} ms: "
                   f"bare stepSimulation of this very walk")
             walk = results["bullet-walk"] = Timing("bullet-walk", fil.sim_s, float("nan"), split["bullet"])
             ratio = walk.cpu_s / fil.cpu_s

@@ -153,8 +153,27 @@ static int feed_imu(xlw_world_t *w, void *status, double time_s, double *samples
     obs[0] = time_s;
     memcpy(obs + 1, com_pos, sizeof com_pos);
     w->api.multiply_transforms(com_pos, com_orn, w->com_to_body_pos, w->com_to_body_orn, obs + 4, obs + 7);
+    memcpy(w->body_pos, obs + 4, sizeof w->body_pos);
+    memcpy(w->body_orn, obs + 7, sizeof w->body_orn);
     memcpy(obs + 11, q_dot, 6 * sizeof *q_dot);
     return xli_observe(w->imu, obs, samples, room);
+}
+
+int xlw_body_pose(xlw_world_t *w, double pos[3], double orn[4])
+{
+    if (w == NULL || pos == NULL || orn == NULL) {
+        return XLW_ERR_ARG;
+    }
+    const xlw_bullet_api_t *a = &w->api;
+    void *status = a->submit_and_wait(w->client, a->request_actual_state(w->client, w->body));
+    const double *q = NULL;
+    if (a->status_type(status) != XLW_STATUS_ACTUAL_STATE ||
+        !a->status_actual_state(status, NULL, NULL, NULL, NULL, &q, NULL, NULL) || q == NULL) {
+        return XLW_ERR_BULLET;
+    }
+    double com_pos[3] = {q[0], q[1], q[2]}, com_orn[4] = {q[3], q[4], q[5], q[6]};
+    a->multiply_transforms(com_pos, com_orn, w->com_to_body_pos, w->com_to_body_orn, pos, orn);
+    return 0;
 }
 
 static double thread_cpu_s(void)
@@ -183,7 +202,7 @@ int64_t xlw_step(xlw_world_t *w, int64_t n, double dt_s, double *time_s, double 
         double t0 = w->time_bullet ? thread_cpu_s() : 0.0;
         void *stepped = a->submit_and_wait(w->client, a->init_step_simulation(w->client));
         if (w->time_bullet) {
-            w->bullet_cpu_s += thread_cpu_s() - t0;
+            w->bullet_cpu_s += thread_cpu_s() - t0 - w->clock_pair_s;
         }
         if (a->status_type(stepped) != XLW_STATUS_STEPPED) {
             return XLW_ERR_BULLET;
@@ -207,9 +226,21 @@ int64_t xlw_step(xlw_world_t *w, int64_t n, double dt_s, double *time_s, double 
 
 void xlw_time_bullet(xlw_world_t *w, int on)
 {
-    if (w != NULL) {
-        w->time_bullet = on != 0;
+    if (w == NULL) {
+        return;
+    }
+    w->time_bullet = on != 0;
+    if (on) {
+        double least = 1.0;
+        for (int i = 0; i < 200; i++) {
+            double t0 = thread_cpu_s();
+            double pair = thread_cpu_s() - t0;
+            least = pair < least ? pair : least;
+        }
+        w->clock_pair_s = least;
     }
 }
+
+double xlw_clock_pair_s(const xlw_world_t *w) { return w != NULL ? w->clock_pair_s : 0.0; }
 
 double xlw_bullet_cpu_s(const xlw_world_t *w) { return w != NULL ? w->bullet_cpu_s : 0.0; }

@@ -84,8 +84,10 @@ typedef struct {
     xlb_bank_t *bank;
     xli_imu_t *imu;
     double commands[3 * XLW_MAX_JOINTS], states[3 * XLW_MAX_JOINTS];
+    double body_pos[3], body_orn[4];           /* the body origin's pose after the last step (xlw_step) */
     int time_bullet;                           /* xlw_time_bullet() */
     double bullet_cpu_s;                       /* CPU time inside stepSimulation (xlw_step) */
+    double clock_pair_s;                       /* what two clock reads add to an interval (subtracted) */
 } xlw_world_t;
 
 size_t xlw_world_size(void);
@@ -118,9 +120,20 @@ int64_t xlw_step(xlw_world_t *w, int64_t n, double dt_s, double *time_s, double 
 /** The joints' present states to the bank (NativePyBulletJoints.sense). Returns 0 or XLW_ERR_. */
 int xlw_sense(xlw_world_t *w);
 
+/**
+ * The body origin's pose now (World.body_pose_tuples(): the base's pose
+ * from an actual-state request, through pybullet's multiplyTransforms).
+ * Returns 0 or XLW_ERR_.
+ */
+int xlw_body_pose(xlw_world_t *w, double pos[3], double orn[4]);
+
 /** Whether xlw_step times its stepSimulation calls (two clock reads a
- * step, for the bench: off by default). */
+ * step, for the bench: off by default). Turning it on measures what a pair
+ * of clock reads adds to an interval (the least of 200 back-to-back pairs,
+ * about 0.4 us), which each timed step then leaves out. */
 void xlw_time_bullet(xlw_world_t *w, int on);
+/** What a pair of clock reads adds to a timed interval (xlw_time_bullet). */
+double xlw_clock_pair_s(const xlw_world_t *w);
 /** CPU seconds spent inside stepSimulation by xlw_step while timed. */
 double xlw_bullet_cpu_s(const xlw_world_t *w);
 

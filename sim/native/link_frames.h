@@ -36,4 +36,35 @@
  */
 size_t xlf_encode_records(const uint8_t *records, size_t len, uint8_t *out, size_t cap);
 
+/*
+ * The decoding side, for the host's end of a simulated link: the firmware's
+ * own streaming decoder (link_decoder_t) behind the interface of
+ * host/ciqr_host/link/framing.py's FrameDecoder, whose twin it is (same
+ * outcomes, same counters), so the bridge's link client decodes the
+ * firmware's output in C.
+ */
+/** One decoder (opaque; xlf_decoder_size() bytes, 8-byte aligned). */
+typedef struct xlf_decoder xlf_decoder_t;
+/** Room in xlf_decode()'s output for any one outcome: a frame's record. */
+#define XLF_DECODED_MAX (8u + 512u)
+
+size_t xlf_decoder_size(void);
+/** Start a decoder that drops frames longer than min(@p max_frame_len, the
+ * largest frame) as oversize. Returns 0, or -1 for NULL or a limit below
+ * the shortest frame. */
+int xlf_decoder_init(xlf_decoder_t *d, size_t max_frame_len);
+/** Forget a partly received frame (the counters stay). */
+void xlf_decoder_reset(xlf_decoder_t *d);
+/**
+ * Feed @p len bytes; write every outcome they complete to @p out, in order:
+ * a frame as 1, version, type, flags, seq (2 bytes LE), payload length (2
+ * bytes LE), payload; a drop as its link_rx_t code (2..6), one byte. Stops
+ * early when less than XLF_DECODED_MAX bytes of @p out are left.
+ * *@p consumed: the bytes used (the caller feeds the rest again). Returns
+ * the bytes written to @p out.
+ */
+size_t xlf_decode(xlf_decoder_t *d, const uint8_t *data, size_t len, uint8_t *out, size_t cap, size_t *consumed);
+/** The counters: frames, oversize, cobs, too_short, crc, version. */
+void xlf_decoder_stats(const xlf_decoder_t *d, uint32_t out[6]);
+
 #endif /* LINK_FRAMES_H */

@@ -243,6 +243,31 @@ class Firmware:
             out += self.pull()
         return out
 
+    # ------------------------------------------------ for a loop in C
+    def c_exchange_fns(self) -> tuple[int, int, int, int]:
+        """(this instance's address, and those of fil_exchange, fil_next_due_us
+        and fil_time_us), for a simulator's lockstep loop written in C
+        (sim/native/fil_loop.c) that calls the firmware without Python. An
+        exception a Python bus or agent raised in such a call waits for
+        raise_callback_error()."""
+        lib = self._lib
+        return (self._f, *(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
+                           for name in ("fil_exchange", "fil_next_due_us", "fil_time_us")))
+
+    @property
+    def calls_python(self) -> bool:
+        """True if the firmware calls back into Python (a bus port without
+        c_bus_fn, or an agent): a loop in C must then give raise_callback_error()
+        its turn after every call."""
+        bus = self._bus
+        return (bus is not None and getattr(bus, "c_bus_fn", None) is None) or \
+            getattr(self, "_agent", None) is not None
+
+    def raise_callback_error(self) -> None:
+        """Raise the exception a bus or agent callback raised in the last call, if any."""
+        if self._bus_error is not None:
+            self._raise_bus_error()
+
     def push(self, data: bytes) -> int:
         """Queue bytes for the firmware without running it; returns how many fit."""
         return self._lib.fil_link_push(self._f, data, len(data))
