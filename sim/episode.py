@@ -5,7 +5,8 @@ entry point of the leg-design PSO, the recovery studies and their evaluation.
     result.distance_m, result.heading_error_deg, result.qtable_blob
 
 An episode: boot the firmware (in process, lockstep; sim/fil.py) on a new
-World, declare the damage case with DAMAGE_SET (as the operator of a damaged
+World (or one this process kept from an episode of the same robot, reset:
+the same run bit for bit, without building it again), declare the damage case with DAMAGE_SET (as the operator of a damaged
 robot would), apply the parameter overrides, load a Q-table or a sequence
 table if given, ARM, STAND for `settle_s`, then run `mode` for `duration_s`.
 The distance and heading are measured from the body's pose when the mode
@@ -18,8 +19,10 @@ same result bit for bit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,10 +30,12 @@ import numpy as np
 from ciqr_host.errors import CiqrError
 from ciqr_host.link.messages import EventCode, LibrarySet, Mode, cdeg_from_deg
 
+from .faults import FaultPlan
 from .fil import EventRecord, FilSettings, FirmwareInTheLoop, TelemetryRecord
 from .imu import ImuSettings
+from .robot_model import load_robot
 from .servo_bus import BusSettings
-from .world import WorldSettings
+from .world import World, WorldSettings
 
 #: The body counts as capsized once its up axis points below the horizon.
 CAPSIZE_TILT_DEG = 90.0
@@ -224,12 +229,69 @@ def _wrap_deg(a: float) -> float:
     return (a + 180.0) % 360.0 - 180.0
 
 
+#: Worlds a process keeps between its episodes (the studies run many of one
+#: robot): the most recently used ones, by kept_world()'s key.
+KEPT_WORLDS = 2
+_kept: OrderedDict[str, World] = OrderedDict()
+
+
+def _world_key(ws: WorldSettings) -> str:
+    """What a World is built from, but what reset() renews (IMU, bus, faults):
+    the robot's model as loaded (a robot file may change between episodes),
+    its damage and the other settings."""
+    rest = dataclasses.replace(ws, imu=ImuSettings(), bus=BusSettings(), faults=FaultPlan())
+    return repr((load_robot(ws.robot), rest))
+
+
+def kept_world(ws: WorldSettings) -> World | None:
+    """A World of `ws`, just reset, kept from an earlier episode of this
+    process, or a new one that will be kept (None with a GUI: nothing kept).
+    reset() makes the next run bit for bit the run of a new World
+    (tests/python/test_fil_episode.py holds episodes in both together)."""
+    if ws.gui or KEPT_WORLDS <= 0:
+        return None
+    key = _world_key(ws)
+    world = _kept.pop(key, None)
+    if world is not None:
+        try:
+            world.reset(imu=ws.imu, faults=ws.faults, bus=ws.bus)
+        except CiqrError:
+            world.close()  # settings it cannot switch to: build anew
+            world = None
+    if world is None:
+        world = World(ws)
+    _kept[key] = world
+    while len(_kept) > KEPT_WORLDS:
+        _kept.popitem(last=False)[1].close()
+    return world
+
+
+def drop_kept_worlds() -> None:
+    """Close the worlds kept for later episodes."""
+    while _kept:
+        _kept.popitem()[1].close()
+
+
 def run_episode(settings: EpisodeSettings) -> EpisodeResult:
     """Run one episode to the end and measure it (see the module docstring)."""
     wall_start = time.perf_counter()
     s = settings
     mode = parse_mode(s.mode)
-    with FirmwareInTheLoop(fil_settings(s)) as fil:
+    fs = fil_settings(s)
+    world = kept_world(fs.world)
+    try:
+        return _run_episode(s, mode, FirmwareInTheLoop(fs, world=world), wall_start)
+    except BaseException:
+        if world is not None:  # a run that failed may have left it in any state: not kept
+            for key, kept in list(_kept.items()):
+                if kept is world:
+                    del _kept[key]
+            world.close()
+        raise
+
+
+def _run_episode(s: EpisodeSettings, mode: Mode, fil_in_loop: FirmwareInTheLoop, wall_start: float) -> EpisodeResult:
+    with fil_in_loop as fil:
         if s.declare_damage:
             fil.declare_damage()
         if s.qtable_blob is not None:
@@ -275,4 +337,4 @@ def run_episode(settings: EpisodeSettings) -> EpisodeResult:
 
 
 __all__ = ["EpisodeSettings", "EpisodeResult", "ServoFault", "run_episode", "parse_mode", "sequence_rows_cdeg",
-           "fil_settings", "EventCode"]
+           "fil_settings", "kept_world", "drop_kept_worlds", "EventCode"]

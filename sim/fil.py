@@ -395,12 +395,19 @@ class FirmwareInTheLoop:
     (sil.FirmwareProcess is the program's), served by `bus_port`.
     """
 
-    def __init__(self, settings: FilSettings | None = None, backend=None) -> None:
-        """`backend(world, settings) -> (bus_port, firmware, url)`: in_process_backend unless given."""
+    def __init__(self, settings: FilSettings | None = None, backend=None, world: World | None = None) -> None:
+        """`backend(world, settings) -> (bus_port, firmware, url)`: in_process_backend unless given.
+        `world`: a World to run in instead of a new one of `settings.world`,
+        fresh or just reset() (CiqrError otherwise): a run in a reset world is
+        the run in a new one, bit for bit. It stays its owner's: close() ends
+        the run in it (World.end_run) and leaves it open."""
         self.settings = s = settings if settings is not None else FilSettings()
-        self.world = World(s.world)
+        if world is not None and (world.client is None or world.steps_taken or world.time_s):
+            raise CiqrError("FirmwareInTheLoop needs a new or just reset World")
+        self._owns_world = world is None
+        self.world = World(s.world) if world is None else world
         try:
-            self._dt_s = s.world.sim_time_step_s
+            self._dt_s = self.world.settings.sim_time_step_s
             self.stats = FilStats()
             self.telemetry: list[TelemetryRecord] = []
             self.events: list[EventRecord] = []
@@ -455,13 +462,17 @@ class FirmwareInTheLoop:
         return info
 
     def close(self) -> None:
-        """Free the firmware instance and disconnect the physics."""
+        """Free the firmware instance and disconnect the physics (a World
+        passed in is left open: its run ends)."""
         firmware = self.__dict__.pop("firmware", None)
         if firmware is not None:
             firmware.close()
         world = self.__dict__.get("world")
         if world is not None:
-            world.close()
+            if self._owns_world:
+                world.close()
+            else:
+                world.end_run()
 
     def __enter__(self) -> "FirmwareInTheLoop":
         return self

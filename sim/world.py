@@ -310,6 +310,8 @@ def _require_display() -> None:
 class World:
     """One simulated robot on a plane."""
 
+    _run_tallied = False  # end_run() (an instance attribute once a run starts)
+
     def __init__(self, settings: WorldSettings | None = None) -> None:
         self.settings = s = settings if settings is not None else WorldSettings()
         baud_codes = {bps: code for code, bps in BAUD_RATES_BPS.items()}
@@ -375,6 +377,7 @@ class World:
         """What a run adds to the built world: the servos on their bus, the
         fault injector, the IMU, native stepping (fresh for every run)."""
         s = self.settings
+        self._run_tallied = False
         if self.servo_emulator == "native":
             self._build_native_bus(self.servo_model, self._baud_code)
         else:
@@ -394,27 +397,41 @@ class World:
         #: Steps the world in C (None: in Python); stepping_reason says why not.
         self.native_stepper, self.stepping_reason = self._native_stepper()
 
-    def reset(self, imu: ImuSettings | None = None, faults: FaultPlan | None = None) -> None:
+    def reset(self, imu: ImuSettings | None = None, faults: FaultPlan | None = None,
+              bus: BusSettings | None = None) -> None:
         """Back to the world as built, for another run on the same robot:
         Bullet's state restored (restoreState: poses, velocities, contacts),
-        new servos, IMU (with `imu`'s settings, e.g. another seed) and fault
-        plan, time 0. A run after reset() is the run of a fresh World with
-        those settings, bit for bit (tests/python/test_world_reuse.py), for
-        the cost of the restore instead of a new physics client and URDF.
-        What was built on the old bus (a firmware's bus port) must be built
-        again on the new one."""
+        new servos (on a bus with `bus`'s settings, e.g. another noise seed),
+        IMU (with `imu`'s settings, e.g. another seed) and fault plan, time 0.
+        A run after reset() is the run of a fresh World with those settings,
+        bit for bit (tests/python/test_world_reuse.py), for the cost of the
+        restore instead of a new physics client and URDF. What was built on
+        the old bus (a firmware's bus port) must be built again on the new
+        one. Settings that would need another emulator are refused, and
+        nothing is changed then."""
         if self.client is None:
             raise CiqrError("reset() of a closed world")
-        _tally(self.steps_taken * self.settings.sim_time_step_s)
-        changes = {k: v for k, v in (("imu", imu), ("faults", faults)) if v is not None}
+        changes = {k: v for k, v in (("imu", imu), ("faults", faults), ("bus", bus)) if v is not None}
         if changes:
-            self.settings = dataclasses.replace(self.settings, **changes)
-            if _imu_emulator(self.settings) != self.imu_emulator:
+            settings = dataclasses.replace(self.settings, **changes)
+            if _imu_emulator(settings) != self.imu_emulator:
                 raise CiqrError("reset(): these IMU settings need another IMU emulator: build a new World")
+            if _servo_emulator(settings) != self.servo_emulator:
+                raise CiqrError("reset(): these bus settings need another servo emulator: build a new World")
+            self.settings = settings
+        self.end_run()
         self.client.restoreState(self._built_state)
         self.time_s = 0.0
         self.steps_taken = 0
         self._start_run()
+
+    def end_run(self) -> None:
+        """The present run is over (for the studies' tally, TALLY_ENV): its
+        simulated seconds are counted once, by the first of end_run(),
+        reset() and close(). A world kept for the next run ends its run here."""
+        if not self._run_tallied:
+            self._run_tallied = True
+            _tally(self.steps_taken * self.settings.sim_time_step_s)
 
     # ------------------------------------------------------------- building
     def _native_stepper(self) -> tuple[NativeStepper | None, str | None]:
@@ -670,7 +687,7 @@ class World:
         if self.client is not None:
             self.client.disconnect()
             self.client = None
-            _tally(self.steps_taken * self.settings.sim_time_step_s)
+            self.end_run()
         self._files.cleanup()
 
     def __enter__(self) -> "World":
