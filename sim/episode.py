@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -230,8 +231,10 @@ def _wrap_deg(a: float) -> float:
 
 
 #: Worlds a process keeps between its episodes (the studies run many of one
-#: robot): the most recently used ones, by kept_world()'s key.
-KEPT_WORLDS = 2
+#: robot): the most recently used ones, by kept_world()'s key. $CIQR_KEEP_WORLDS
+#: sets another number (0: a new World for every episode, e.g. to measure the gain).
+KEEP_WORLDS_ENV = "CIQR_KEEP_WORLDS"
+KEPT_WORLDS = int(os.environ.get(KEEP_WORLDS_ENV, "2"))
 _kept: OrderedDict[str, World] = OrderedDict()
 
 

@@ -66,6 +66,7 @@ an unseeded generator.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import struct
 from dataclasses import dataclass, field
@@ -636,19 +637,24 @@ class FirmwareInTheLoop:
     def _native_loop(self) -> NativeFilLoop | None:
         """The loop in C (sim/native/fil_loop.c) when this run can take it:
         the world stepped natively (native servos and IMU, no fault
-        injector), the in-process firmware, next-event delivery, and neither
-        World.step nor the firmware's exchange wrapped (the bench's split
-        wraps them); else None, and step() runs the loop in Python. The two
-        give the same run, bit for bit (tests/python/test_fil_loop.py)."""
+        injector), a firmware with an exchange in C (the in-process one with
+        next-event delivery, or sil's process, whose TIME_STEP ACKs its C end
+        takes), and neither World.step nor the firmware's exchange wrapped
+        (the bench's split wraps them); else None, and step() runs the loop
+        in Python. The two give the same run, bit for bit
+        (tests/python/test_fil_loop.py, test_sil.py)."""
         world, fw = self.world, self.firmware
         stepper = world.native_stepper
-        if (stepper is None or world.fault_injector is not None or self.settings.ack_time_steps
-                or type(fw) is not Firmware or "exchange" in vars(fw) or "step" in vars(world)
+        if (stepper is None or world.fault_injector is not None or not hasattr(fw, "c_exchange_fns")
+                or self.settings.ack_time_steps != getattr(fw, "takes_step_acks", False)
+                or "exchange" in vars(fw) or "step" in vars(world)
                 or self.settings.sample_rate_hz <= 0 or len(world.imu_samples) > MAX_SAMPLES_PER_STEP
                 or not native_loop_available()):
             return None
         loop = self.__dict__.get("_c_loop")
         if loop is None or loop.stepper is not stepper or loop.firmware is not fw:
+            if fw.c_exchange_fns() is None:  # a firmware process without the native servo bus
+                return None
             loop = self._c_loop = NativeFilLoop(stepper, fw)  # a world.reset() builds a new stepper
         return loop
 
@@ -659,6 +665,10 @@ class FirmwareInTheLoop:
         L = loop.state
         L.dt_s, L.boot_s, L.sample_period_s = self._dt_s, self._boot_sim_s, 1.0 / s.sample_rate_hz
         L.send_fix, L.stop_after_exchange = int(s.send_position_fix), int(fw.calls_python)
+        L.step_flags = FLAG_ACK_REQ if s.ack_time_steps else 0
+        bind_clock = getattr(fw, "bind_physics_clock", None)
+        if bind_clock is not None:
+            bind_clock(ctypes.addressof(L) + type(L).time_s.offset)  # a process's bus timeline: the loop's time
         L.time_s, L.next_sample_s = world.time_s, self._next_sample_s
         L.now_us = self._fw_us(world.time_s)
         L.physics_pending = L.queued = 0
@@ -691,7 +701,10 @@ class FirmwareInTheLoop:
                         transport.sink(out)
                     if status == LOST:
                         self._lost_step()
-                    self._take_answers()
+                    if s.ack_time_steps:
+                        self.link.receive_pending()  # as _deliver_acked's wait for the ACK dispatches them
+                    else:
+                        self._take_answers()
                 elif status == NEED_NOISE:
                     world.native_stepper.ensure_noise()
         finally:

@@ -42,7 +42,7 @@ class LoopState(ctypes.Structure):
 
     _fields_ = [("world", _vp), ("fw_api", _FirmwareApi), ("fw", _vp),
                 ("dt_s", _f64), ("boot_s", _f64), ("sample_period_s", _f64),
-                ("send_fix", _int), ("stop_after_exchange", _int),
+                ("send_fix", _int), ("stop_after_exchange", _int), ("step_flags", _u32),
                 ("time_s", _f64), ("next_sample_s", _f64),
                 ("seq", _u32), ("due_us", _u32), ("now_us", _u32), ("target_us", _u32), ("queued_target_us", _u32),
                 ("physics_pending", _int),

@@ -34,6 +34,13 @@ One lockstep cycle (FirmwareInTheLoop.step, with ack_time_steps forced on):
    firmware's write() returned for) before
 3. the physics steps.
 
+With the native servo bus the simulator's end of both sockets is C
+(sim/native/sil_link.c: one poll() loop, the bus answered by the native
+emulator, the frames scanned for their answers there), and the lockstep
+cycle itself runs in sim/fil.py's C loop, which takes each TIME_STEP's ACK
+in C: a step costs its round trip and no Python. The Python end below stays
+the reference (tests/python/test_sil_native.py holds the two together).
+
 The bus is request/response and the emulator answers every request with all
 of its status packets at once (the in-process LockstepBusPort does the same
 whenever no servo's Return Delay Time exceeds the firmware's timeout, which
@@ -57,7 +64,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ciqr_host.core.fil import NO_RESET, FirmwareReset
-from ciqr_host.errors import CiqrError
+from ciqr_host.errors import CiqrError, error_name
 from ciqr_host.link.client import STREAM_TYPES
 from ciqr_host.link.framing import FLAG_ACK_REQ, HEADER, LinkError, cobs_decode
 from ciqr_host.core import NATIVE_DIR
@@ -66,6 +73,7 @@ from ciqr_host.link.messages import Mode, MsgType, TimeStep
 from .fil import BusStats, FilError, FilSettings, FirmwareInTheLoop
 from .faults import LinkImpairment
 from .host_link import HostLink
+from .native_sil import XSL_BUS_GONE, XSL_ERRORS, XSL_LINK_GONE, XSL_REFUSED, XSL_TIMEOUT, NativeSilEnd
 from .servo_bus import ServoBus
 from .world import World
 
@@ -137,13 +145,23 @@ class SilSettings(FilSettings):
 
 class BusServer:
     """The simulator's end of the firmware's servo-bus socket: the world's
-    ServoBus answering each request with all its status packets at once."""
+    ServoBus answering each request with all its status packets at once.
+    With the native servo bus, FirmwareProcess serves it in C (sil_link.c):
+    `native` is then that end, and the counters are its."""
 
     def __init__(self, bus: ServoBus) -> None:
         self.bus = bus
         self.origin_s = 0.0  # kept for FirmwareInTheLoop.boot(); bus time does not decide anything here
-        self.stats = BusStats()
+        self._stats = BusStats()
         self.sock: socket.socket | None = None
+        self.native = None
+
+    @property
+    def stats(self) -> BusStats:
+        n = self.native
+        if n is None:
+            return self._stats
+        return BusStats(n.bus_writes, n.bus_reads, n.bus_bytes_written, n.bus_bytes_read)
 
     def serve_readable(self, now_s: float) -> bool:
         """Take what the firmware wrote and answer it; False if the peer closed."""
@@ -155,12 +173,13 @@ class BusServer:
             return False
         bus = self.bus
         bus.write(data, max(now_s, bus._wire_free_s))
-        self.stats.writes += 1
-        self.stats.bytes_written += len(data)
+        stats = self._stats
+        stats.writes += 1
+        stats.bytes_written += len(data)
         out = bus.read(None)
         if out:
-            self.stats.reads += 1
-            self.stats.bytes_read += len(out)
+            stats.reads += 1
+            stats.bytes_read += len(out)
             self.sock.sendall(out)
         return True
 
@@ -196,10 +215,46 @@ class FirmwareProcess:
             self._listeners[name] = s
         self.proc: subprocess.Popen | None = None
         self.link: socket.socket | None = None
-        self.time_us = 0
+        #: The simulator's end in C (sil_link.c) when the world's bus is native, else None.
+        self.native = NativeSilEnd(bus.bus) if NativeSilEnd.fits(bus.bus) else None
+        bus.native = self.native.state if self.native is not None else None
+        self._time_us = 0
         self.reset_pending = NO_RESET
         self.restarts = 0
         self._rx = bytearray()
+
+    @property
+    def time_us(self) -> int:
+        """Firmware time: what its TIME_STEP ACKs moved it by since its boot."""
+        return self.native.state.time_us if self.native is not None else self._time_us
+
+    @time_us.setter
+    def time_us(self, value: int) -> None:
+        if self.native is not None:
+            self.native.state.time_us = value
+        self._time_us = value
+
+    # ------------------------------------------------ for the fil loop in C
+    #: The C end takes each TIME_STEP's ACK itself (FirmwareInTheLoop's ack_time_steps).
+    takes_step_acks = True
+    calls_python = False
+
+    def c_exchange_fns(self):
+        """(the C end's address, xsl_step_exchange, xsl_next_due_us, xsl_time_us)
+        for sim/native/fil_loop.c, or None without the native servo bus."""
+        return self.native.c_exchange_fns() if self.native is not None else None
+
+    def bind_physics_clock(self, address: int) -> None:
+        """Where the C loop keeps the physics time (the bus's timeline while it runs)."""
+        self.native.bind_clock(address)
+
+    def raise_callback_error(self) -> None:
+        """Raise what went wrong in the C end's last exchange, if anything."""
+        if self.native is not None:
+            self._native_error()
+
+    def pull(self) -> bytes:
+        return b""  # the C end hands over every whole frame (or fails)
 
     # ---------------------------------------------------------- lifecycle
     def boot(self) -> None:
@@ -231,6 +286,8 @@ class FirmwareProcess:
         self.link, self.bus.sock = accepted["link"], accepted["bus"]
         self.link.setblocking(False)
         self.bus.sock.setblocking(False)
+        if self.native is not None:
+            self.native.connect(self.link.fileno(), self.bus.sock.fileno())
         self.time_us = 0
         self.reset_pending = NO_RESET
         self._rx.clear()
@@ -270,6 +327,12 @@ class FirmwareProcess:
         answered every frame in it that wants an answer (requests, and stream
         frames with ACK_REQ); returns every whole frame it sent meanwhile.
         FilError if an answer does not come (strict), or the firmware went away."""
+        if self.native is not None:
+            if self.link is None:
+                raise FilError("the firmware program is not running")
+            out = self.native.exchange(data, strict, self.clock())
+            self._native_error()
+            return out
         owed: dict[int, int] = {}  # seq -> TIME_STEP advance (0 for anything else)
         for chunk in data.split(b"\x00"):
             head = frame_head(chunk)
@@ -319,6 +382,20 @@ class FirmwareProcess:
                 self._rx += chunk
         bus.drain(now_s)
         return b"".join(out)
+
+    def _native_error(self) -> None:
+        """The exception of the C end's last failure, as the Python end raises it."""
+        error = self.native.take_error()
+        if error == XSL_TIMEOUT:
+            raise FilError(f"no answer from the firmware program within {ANSWER_TIMEOUT_S:g} s")
+        if error == XSL_LINK_GONE:
+            self._gone("closed its link")
+        if error == XSL_BUS_GONE:
+            self._gone("closed its servo bus")
+        if error == XSL_REFUSED:
+            raise FilError(f"the firmware refused a TIME_STEP: {error_name(self.native.state.refused_err)}")
+        if error:
+            raise FilError(f"the simulator's end of the firmware program's sockets failed ({XSL_ERRORS[error]})")
 
     def _gone(self, what: str):
         code = self.proc.poll() if self.proc is not None else None

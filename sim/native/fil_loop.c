@@ -86,11 +86,11 @@ static uint32_t next_seq(xfl_loop_t *L)
     return L->seq;
 }
 
-static void header(uint8_t *raw, uint8_t type, uint32_t seq)
+static void header(uint8_t *raw, uint8_t type, uint8_t flags, uint32_t seq)
 {
     raw[0] = LINK_PROTOCOL_VERSION;
     raw[1] = type;
-    raw[2] = 0u; /* flags: no ACK_REQ (ack_time_steps stays in Python) */
+    raw[2] = flags;
     put_u16(raw + 3, seq);
 }
 
@@ -98,7 +98,7 @@ static void header(uint8_t *raw, uint8_t type, uint32_t seq)
 static int queue_sample(xfl_loop_t *L, const double *sample)
 {
     uint8_t raw[LINK_HEADER_LEN + LINK_SENSOR_INJECT_LEN];
-    header(raw, LINK_MSG_SENSOR_INJECT, next_seq(L));
+    header(raw, LINK_MSG_SENSOR_INJECT, 0u, next_seq(L));
     uint8_t *p = raw + LINK_HEADER_LEN;
     put_u32(p, round_us((sample[0] - L->boot_s) * 1e6));
     p[4] = 0u; /* no magnetometer */
@@ -115,7 +115,7 @@ static int queue_sample(xfl_loop_t *L, const double *sample)
 static int queue_fix(xfl_loop_t *L, double x, double y, double yaw)
 {
     uint8_t raw[LINK_HEADER_LEN + LINK_POSITION_FIX_LEN];
-    header(raw, LINK_MSG_POSITION_FIX, next_seq(L));
+    header(raw, LINK_MSG_POSITION_FIX, 0u, next_seq(L));
     uint8_t *p = raw + LINK_HEADER_LEN;
     put_u32(p, L->now_us / 1000u);
     if (put_float(p + 4, x) != 0 || put_float(p + 8, y) != 0 || put_float(p + 12, yaw) != 0) {
@@ -127,11 +127,11 @@ static int queue_fix(xfl_loop_t *L, double x, double y, double yaw)
     return queue_frame(L, raw, sizeof raw);
 }
 
-/* time_step_record(seq, 0, advance_us) */
+/* time_step_record(seq, step_flags, advance_us) */
 static int queue_time_step(xfl_loop_t *L, uint32_t advance_us)
 {
     uint8_t raw[LINK_HEADER_LEN + LINK_TIME_STEP_LEN];
-    header(raw, LINK_MSG_TIME_STEP, next_seq(L));
+    header(raw, LINK_MSG_TIME_STEP, (uint8_t)L->step_flags, next_seq(L));
     put_u32(raw + LINK_HEADER_LEN, advance_us);
     return queue_frame(L, raw, sizeof raw);
 }

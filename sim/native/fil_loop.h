@@ -57,7 +57,7 @@
 #define XFL_ERR_FLOAT (-4) /* a value too large for a float in a frame */
 #define XFL_ERR_QUEUE (-5) /* XFL_QUEUE_BYTES of frames and no delivery due */
 
-/** The firmware's functions (fil.h), by address. */
+/** The firmware's functions (fil.h; or sil_link.h's for a firmware process), by address. */
 typedef struct {
     size_t (*exchange)(void *f, const uint8_t *in, size_t in_len, uint8_t *out, size_t out_cap);
     uint32_t (*next_due_us)(const void *f);
@@ -77,6 +77,7 @@ typedef struct {
     double dt_s, boot_s, sample_period_s;
     int send_fix;
     int stop_after_exchange;  /* return after every delivery (Python callbacks may have failed) */
+    uint32_t step_flags;      /* a TIME_STEP's flags: ACK_REQ for a firmware in another process */
     /* in and out: the loop's state, as the Python loop keeps it in locals */
     double time_s, next_sample_s;
     uint32_t seq;             /* the link's last seq (16 bits) */
