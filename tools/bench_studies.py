@@ -12,6 +12,9 @@ workers', which a loaded machine disturbs far less than the wall clock):
   sim s per cpu s   simulated seconds / CPU seconds (the loop's real-time factor)
   efficiency        wall(1 worker) / (workers * wall(n workers)), and the same from CPU time
 
+and (`reuse`) what keeping worlds between episodes saves: the CPU time per
+episode of a run of episodes in one process, in kept worlds and in new ones.
+
     .venv/bin/python tools/bench_studies.py                       # small sizes (a few minutes)
     .venv/bin/python tools/bench_studies.py --only design --paper  # the paper's design: 20 x 10, 20 s trials
 """
@@ -59,13 +62,49 @@ def run(name: str, args: list[str], workers: int, tmp: Path) -> dict:
             "sim_s": sum(float(v) for v in lines), "out": str(out)}
 
 
+#: The episodes of the world-reuse figure: one process runs them one after
+#: another, as a study's worker does (prints CPU s per episode, their results' digest).
+_REUSE_SCRIPT = """
+import hashlib, sys, time
+from ciqr_sim.episode import EpisodeSettings, run_episode
+n, duration = int(sys.argv[1]), float(sys.argv[2])
+run_episode(EpisodeSettings(damage="A", duration_s=0.2, settle_s=0.2, heading_timeout_s=0.3))  # imports, caches
+digest, cpu0 = hashlib.sha256(), time.process_time()
+for seed in range(n):
+    r = run_episode(EpisodeSettings(damage="A", mode="trot", duration_s=duration, seed=seed))
+    digest.update(r.trajectory().tobytes())
+print((time.process_time() - cpu0) / n, digest.hexdigest())
+"""
+
+
+def run_reuse(episodes: int, duration_s: float, rounds: int) -> dict:
+    """CPU seconds per episode of `episodes` episodes in one process, with the
+    worlds kept between them (the default) and with a new World each time
+    ($CIQR_KEEP_WORLDS=0); the best of `rounds` alternating rounds each."""
+    best = {}
+    for _ in range(rounds):
+        for keep in ("2", "0"):
+            env = dict(os.environ, CIQR_KEEP_WORLDS=keep, CIQR_QUIET="1")
+            done = subprocess.run([sys.executable, "-c", _REUSE_SCRIPT, str(episodes), str(duration_s)],
+                                  capture_output=True, text=True, env=env)
+            if done.returncode != 0:
+                raise SystemExit(f"the world-reuse episodes failed: {done.stderr.strip()[-500:]}")
+            cpu, digest = done.stdout.split()
+            cpu = float(cpu)
+            if keep not in best or cpu < best[keep][0]:
+                best[keep] = (cpu, digest)
+    return {"kept_cpu_per_episode_s": best["2"][0], "new_cpu_per_episode_s": best["0"][0],
+            "same": best["2"][1] == best["0"][1], "episodes": episodes, "duration_s": duration_s}
+
+
 def same_outputs(a: dict, b: dict, names: tuple[str, ...]) -> bool:
     return all((Path(a["out"]) / n).read_bytes() == (Path(b["out"]) / n).read_bytes() for n in names)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", default="design,recover,evaluate,train", help="comma list of studies")
+    parser.add_argument("--only", default="design,recover,evaluate,train,reuse",
+                        help="comma list of studies (reuse: episodes in kept worlds against new ones)")
     parser.add_argument("--paper", action="store_true",
                         help="design at the paper's size: 20 iterations, swarm 10, 20 s trials")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
@@ -86,6 +125,15 @@ def main() -> int:
     results = []
     with tempfile.TemporaryDirectory(prefix="ciqr_bench_studies_") as tmp:
         for name in wanted:
+            if name == "reuse":
+                r = run_reuse(episodes=12, duration_s=5.0, rounds=3)
+                gain = 1.0 - r["kept_cpu_per_episode_s"] / r["new_cpu_per_episode_s"]
+                print(f"  reuse: {r['episodes']} episodes of {r['duration_s']:g} s (case A, trot) in one process: "
+                      f"{1000 * r['kept_cpu_per_episode_s']:.0f} ms CPU each in kept worlds, "
+                      f"{1000 * r['new_cpu_per_episode_s']:.0f} ms in new ones ({gain:+.1%} saved); "
+                      f"same trajectories: {'yes' if r['same'] else 'NO'}")
+                results.append({"name": "reuse", **r})
+                continue
             command, parallel, outputs = studies[name]
             counts = args.workers if parallel else [0]
             runs = [run(name, command, w, Path(tmp)) for w in counts]
