@@ -32,7 +32,8 @@ Side by side, on the same robot model:
 
   bullet-walk  bare stepSimulation of the fil run's own walk: the CPU time
             inside stepSimulation alone, timed in C by the native stepper
-            (sim/native/bullet_world.c) during the split run below. The
+            (sim/native/bullet_world.c) during the split runs below (as many
+            as the fil runs, the least kept, as for fil). The
             issue's target: fil at >= 0.95x its speed (and of replay's).
 
 RTF = simulated seconds / seconds taken; "cpu" divides by this process's CPU
@@ -451,7 +452,9 @@ def main() -> int:
     fil = results.get("fil")
     if fil is not None:
         s = fil.split_s
-        split = fil_split(args)
+        # As many split runs as timed fil runs, the one with the least
+        # stepSimulation time kept: both sides of the ratio are a best of N.
+        split = min((fil_split(args) for _ in range(args.repeat)), key=lambda sp: sp["bullet"])
         per = {k: 1000 * split[k] / fil.sim_s for k in ("world", "exchange", "bridge")}
         print(f"  fil cpu time per simulated second (one more run, timed inside): World.step {per['world']:.1f} ms, "
               f"firmware exchange (C + bus emulator) {per['exchange']:.1f} ms, bridge {per['bridge']:.1f} ms")
