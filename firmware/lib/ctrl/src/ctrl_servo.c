@@ -351,30 +351,19 @@ static bool sync_read(ctrl_t *c)
  * dxl_item_decode() gives for k_model's items, without the item lookup per servo. */
 static uint32_t b10_magnitude(const uint8_t *le) { return ciqr_le_get_u16(le) & 0x3FFu; }
 
-/* |Present Speed| and |Present Load| (% of the maximum) of a servo's block @p d. */
-static void speed_load(const uint8_t *d, int32_t *speed, uint32_t *load_pct)
-{
-    *speed = (int32_t)b10_magnitude(d + OFF_SPEED);
-    *load_pct = b10_magnitude(d + OFF_LOAD) * 100u / 1023u;
-}
-
 /*
  * The jam rule (ctrl.h) for joint @p j, armed and sent a goal, with its block
- * @p d: true when the goal has moved on for fault.jam_ms while the joint stayed
- * put, saying it stands still, without pushing hard.
+ * @p d, @p present and @p cmd its reading and goal, @p gap the distance between
+ * them, above fault.jam_deg: true when the goal has moved on for fault.jam_ms
+ * while the joint stayed put, saying it stands still, without pushing hard.
+ * (A joint within fault.jam_deg of its goal is healthy: check_motion clears
+ * its excursion without coming here, the usual case.)
  */
-static bool jammed(ctrl_t *c, unsigned j, const uint8_t *d, uint32_t now_us)
+static bool jammed(ctrl_t *c, unsigned j, const uint8_t *d, float present, float cmd, float gap, uint32_t now_us)
 {
-    int32_t speed;
-    uint32_t load_pct;
-    speed_load(d, &speed, &load_pct);
+    const int32_t speed = (int32_t)b10_magnitude(d + OFF_SPEED);
+    const uint32_t load_pct = b10_magnitude(d + OFF_LOAD) * 100u / 1023u; /* % of the maximum */
     uint16_t bit = (uint16_t)(1u << j);
-    float present = c->sv.present_deg[j], cmd = c->sv.cmd_deg[j];
-    float gap = fabsf(cmd - present);
-    if (gap <= CTRL_PF(c, CTRL_P_F_JAM_DEG)) {
-        c->sv.jam_mask &= (uint16_t)~bit; /* close to its goal: healthy */
-        return false;
-    }
     if (load_pct >= CTRL_PU(c, CTRL_P_F_JAM_LOAD) || speed >= CTRL_JAM_STILL_SPEED) {
         /* A stall at its torque limit (a leg under the body), or a reading
          * of a joint in motion: not a jam; the clock runs on. */
@@ -395,27 +384,31 @@ static bool jammed(ctrl_t *c, unsigned j, const uint8_t *d, uint32_t now_us)
            now_us - c->sv.jam_since_us[j] >= CTRL_PU(c, CTRL_P_F_JAM_MS) * 1000u;
 }
 
-/* The tracking and jam rules of a servo that answered with block @p d, while armed. */
-static void check_motion(ctrl_t *c, unsigned j, const uint8_t *d, uint32_t now_us)
+/* The tracking and jam rules of a servo that answered with block @p d and
+ * position @p present, while armed. */
+static void check_motion(ctrl_t *c, unsigned j, const uint8_t *d, float present, uint32_t now_us)
 {
-    uint8_t hw = d[OFF_HW_ERROR];
     uint16_t bit = (uint16_t)(1u << j);
     if (!c->armed || (c->sv.goal_mask & bit) == 0u) {
         c->sv.tracking_mask &= (uint16_t)~bit;
         c->sv.jam_mask &= (uint16_t)~bit;
         return;
     }
-    if (jammed(c, j, d, now_us)) {
-        fail(c, j, LINK_SERVO_FAULT_JAMMED, hw);
+    const float cmd = c->sv.cmd_deg[j];
+    const float gap = fabsf(cmd - present); /* == fabsf(present - cmd): IEEE subtraction is exact under negation */
+    if (gap <= CTRL_PF(c, CTRL_P_F_JAM_DEG)) {
+        c->sv.jam_mask &= (uint16_t)~bit; /* close to its goal: healthy */
+    } else if (jammed(c, j, d, present, cmd, gap, now_us)) {
+        fail(c, j, LINK_SERVO_FAULT_JAMMED, d[OFF_HW_ERROR]);
         return;
     }
-    if (fabsf(c->sv.present_deg[j] - c->sv.cmd_deg[j]) <= CTRL_PF(c, CTRL_P_F_TRACK_DEG)) {
+    if (gap <= CTRL_PF(c, CTRL_P_F_TRACK_DEG)) {
         c->sv.tracking_mask &= (uint16_t)~bit;
     } else if ((c->sv.tracking_mask & bit) == 0u) {
         c->sv.tracking_mask |= bit;
         c->sv.track_since_us[j] = now_us;
     } else if (now_us - c->sv.track_since_us[j] >= CTRL_PU(c, CTRL_P_F_TRACK_MS) * 1000u) {
-        fail(c, j, LINK_SERVO_FAULT_TRACKING, hw);
+        fail(c, j, LINK_SERVO_FAULT_TRACKING, d[OFF_HW_ERROR]);
     }
 }
 
@@ -425,7 +418,8 @@ static void check_answer(ctrl_t *c, unsigned j, const uint8_t *d, uint8_t error_
     uint16_t bit = (uint16_t)(1u << j);
     int32_t ticks = (int32_t)ciqr_le_get_u16(d); /* Present Position: 2 bytes, unsigned */
     /* dxl_ticks_to_deg(k_model, ticks), the same float operations, without the call per servo. */
-    c->sv.present_deg[j] = ((float)ticks - (float)k_model->position_center_ticks) / k_model->ticks_per_deg;
+    const float present = ((float)ticks - (float)k_model->position_center_ticks) / k_model->ticks_per_deg;
+    c->sv.present_deg[j] = present;
     c->sv.present_mask |= bit;
     c->sv.seen_mask |= bit;
     uint8_t hw = d[OFF_HW_ERROR];
@@ -437,7 +431,7 @@ static void check_answer(ctrl_t *c, unsigned j, const uint8_t *d, uint8_t error_
         fail(c, j, LINK_SERVO_FAULT_HARDWARE, (uint8_t)(hw | XL320_HW_OVERHEATING));
         return;
     }
-    check_motion(c, j, d, now_us);
+    check_motion(c, j, d, present, now_us);
 }
 
 /*

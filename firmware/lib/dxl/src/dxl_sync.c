@@ -129,57 +129,62 @@ static bool has_stuffing_pattern(const uint8_t *r, size_t n)
 }
 
 /*
- * The usual case of a healthy bus: the answer expected next, whole and plain,
- * at the start of @p d (@p n bytes), with nothing buffered in @p p. It is
- * counted as dxl_parser_feed() would count it (the same parser stats, and
- * nothing is left to release), but without the parser's general search:
- * only the packet ids[next] sends is looked for. Returns its
- * wire length, or 0 when the bytes are anything else (an echo, noise, a
- * servo out of turn, an error answer of another length, a cut packet),
- * which dxl_parser_feed() then sees as before.
+ * The usual case of a healthy bus: the answers expected next, whole and plain,
+ * one after the other from the start of @p d (@p n bytes), with nothing
+ * buffered in @p p. Each is counted as dxl_parser_feed() would count it (the
+ * same parser stats, nothing left to release) and recorded as
+ * dxl_sync_read_accept() would record it, but without the parser's general
+ * search: only the packet ids[next] sends is looked for. The parser's state
+ * does not change within the run, so it is checked once; each answer costs
+ * its header compare, its CRC and its copy. Returns the bytes taken (whole
+ * answers); it stops at the first bytes that are anything else (an echo,
+ * noise, a servo out of turn, an error answer of another length, a cut
+ * packet), which dxl_parser_feed() then sees as before.
  */
-static size_t take_expected(const dxl_sync_read_t *sr, dxl_parser_t *p, const uint8_t *d, size_t n)
+static size_t take_expected(dxl_sync_read_t *sr, dxl_parser_t *p, const uint8_t *d, size_t n)
 {
     const size_t length = 2u + (size_t)sr->length + DXL_CRC_SIZE; /* INST, ERR, the data, the CRC */
     const size_t need = DXL_HEADER_SIZE + length;
-    if (sr->next >= sr->n_ids || n < need || p->len != 0u || p->release != 0u ||
-        length > dxl_parser_max_length(p) || !(p->settings.accept & DXL_ACCEPT_STATUS) ||
-        ciqr_le_get_u32(d) != 0x00FDFFFFu || d[4] != sr->ids[sr->next] || ciqr_le_get_u16(d + 5) != length ||
-        d[7] != (uint8_t)DXL_INST_STATUS) {
+    if (p->len != 0u || p->release != 0u || length > dxl_parser_max_length(p) ||
+        !(p->settings.accept & DXL_ACCEPT_STATUS)) {
         return 0u;
     }
-    const uint32_t crc = dxl_crc_run(DXL_CRC_AFTER_HEADER, d + DXL_HEADER_START_SIZE,
-                                     need - DXL_CRC_SIZE - DXL_HEADER_START_SIZE);
-    if ((uint16_t)crc != ciqr_le_get_u16(d + need - DXL_CRC_SIZE) ||
-        has_stuffing_pattern(d + DXL_HEADER_SIZE, length - DXL_CRC_SIZE)) {
-        return 0u;
+    const unsigned first = sr->next;
+    size_t off = 0u;
+    unsigned i = first;
+    for (; i < sr->n_ids && n - off >= need; i++, off += need) {
+        const uint8_t *a = d + off;
+        if (ciqr_le_get_u32(a) != 0x00FDFFFFu || a[4] != sr->ids[i] || ciqr_le_get_u16(a + 5) != length ||
+            a[7] != (uint8_t)DXL_INST_STATUS) {
+            break;
+        }
+        const uint32_t crc =
+            dxl_crc_run(DXL_CRC_AFTER_HEADER, a + DXL_HEADER_START_SIZE, need - DXL_CRC_SIZE - DXL_HEADER_START_SIZE);
+        if ((uint16_t)crc != ciqr_le_get_u16(a + need - DXL_CRC_SIZE) ||
+            has_stuffing_pattern(a + DXL_HEADER_SIZE, length - DXL_CRC_SIZE)) {
+            break;
+        }
+        /* dxl_sync_read_accept() of this status from ids[i] of the requested length. */
+        const uint32_t bit = 1u << i;
+        const uint8_t error = a[DXL_HEADER_SIZE + 1u];
+        sr->answered |= bit;
+        sr->error[i] = error;
+        if (DXL_ERROR_IS_ALERT(error)) {
+            sr->alerts |= bit;
+        } else {
+            sr->alerts &= ~bit;
+        }
+        if (DXL_ERROR_NUMBER(error) != 0u) {
+            sr->valid &= ~bit;
+        } else {
+            memcpy(sr->data[i], a + DXL_HEADER_SIZE + 2u, sr->length);
+            sr->valid |= bit;
+        }
     }
-    p->stats.rx_bytes += (uint32_t)need;
-    p->stats.packets++;
-    return need;
-}
-
-/* dxl_sync_read_accept() of the packet take_expected() found at @p d: a
- * status from ids[next] with the requested length. */
-static void accept_expected(dxl_sync_read_t *sr, const uint8_t *d)
-{
-    const unsigned i = sr->next;
-    const uint32_t bit = 1u << i;
-    const uint8_t error = d[DXL_HEADER_SIZE + 1u];
-    sr->next = (uint8_t)(i + 1u);
-    sr->answered |= bit;
-    sr->error[i] = error;
-    if (DXL_ERROR_IS_ALERT(error)) {
-        sr->alerts |= bit;
-    } else {
-        sr->alerts &= ~bit;
-    }
-    if (DXL_ERROR_NUMBER(error) != 0u) {
-        sr->valid &= ~bit;
-        return;
-    }
-    memcpy(sr->data[i], d + DXL_HEADER_SIZE + 2u, sr->length);
-    sr->valid |= bit;
+    sr->next = (uint8_t)i;
+    p->stats.rx_bytes += (uint32_t)off;
+    p->stats.packets += i - first;
+    return off;
 }
 
 ciqr_err_t dxl_sync_read_feed(dxl_sync_read_t *sr, dxl_parser_t *p, const uint8_t *data, size_t len)
@@ -188,17 +193,14 @@ ciqr_err_t dxl_sync_read_feed(dxl_sync_read_t *sr, dxl_parser_t *p, const uint8_
         return CIQR_ERR_ARG;
     }
     dxl_packet_t pkt;
-    size_t used = 0;
     size_t off = 0;
     for (;;) {
-        used = take_expected(sr, p, data + off, len - off);
-        if (used != 0u) {
-            accept_expected(sr, data + off);
-        } else if (dxl_parser_feed(p, data + off, len - off, &used, &pkt) == CIQR_OK) {
-            (void)dxl_sync_read_accept(sr, &pkt); /* outcome is recorded in the masks */
-        } else {
+        size_t used = take_expected(sr, p, data + off, len - off);
+        off += used;
+        if (dxl_parser_feed(p, data + off, len - off, &used, &pkt) != CIQR_OK) {
             return CIQR_OK;
         }
+        (void)dxl_sync_read_accept(sr, &pkt); /* outcome is recorded in the masks */
         off += used;
     }
 }
