@@ -421,19 +421,37 @@ def gen_c_codec(s: Schema) -> str:
                   "    if (msg == NULL || buf == NULL) {", "        return result(0u, CIQR_ERR_ARG);", "    }",
                   "    if (empty_payload_type(msg->type)) {", "        return result(0u, OK);", "    }",
                   "    switch (msg->type) {"]
+            msgs = s.messages
         else:
+            msgs = [m for m in s.messages if m["id"] < 0x80]
+            o += ["", "/* The decoders of host -> firmware types (below 0x80) alone: a firmware that calls",
+                  " * only this links none of the decoders of its own messages. */",
+                  "ciqr_err_t link_request_decode(uint8_t type, const uint8_t *p, size_t len, link_msg_t *out)",
+                  "{", "    if (out == NULL || (p == NULL && len > 0u)) {", "        return CIQR_ERR_ARG;", "    }",
+                  "    if ((type & 0x80u) != 0u) {", "        return CIQR_ERR_UNKNOWN;", "    }",
+                  "    out->type = type;", "    if (empty_payload_type(type)) {",
+                  "        return len == 0u ? OK : CIQR_ERR_FORMAT;", "    }", "    switch (type) {"]
+            o += decode_cases(msgs)
+            o += ["    default: return CIQR_ERR_UNKNOWN;", "    }", "}"]
+            msgs = [m for m in s.messages if m["id"] >= 0x80]
             o += ["", "ciqr_err_t link_msg_decode(uint8_t type, const uint8_t *p, size_t len, link_msg_t *out)", "{",
+                  "    if ((type & 0x80u) == 0u) {", "        return link_request_decode(type, p, len, out);", "    }",
                   "    if (out == NULL || (p == NULL && len > 0u)) {", "        return CIQR_ERR_ARG;", "    }",
                   "    out->type = type;", "    if (empty_payload_type(type)) {",
                   "        return len == 0u ? OK : CIQR_ERR_FORMAT;", "    }", "    switch (type) {"]
-        for m in s.messages:
-            if m["kind"] == "empty":
-                continue
-            n = c_name(m)
-            call = (f"link_{n}_encode(&msg->as.{n}, buf, cap)" if enc else f"link_{n}_decode(p, len, &out->as.{n})")
-            o.append(f"    case {c_msg(m)}: return {call};")
+        o += encode_cases(msgs) if enc else decode_cases(msgs)
         o += ["    default: return " + ("result(0u, CIQR_ERR_UNKNOWN);" if enc else "CIQR_ERR_UNKNOWN;"), "    }", "}"]
     return "\n".join(o) + "\n"
+
+
+def encode_cases(msgs: list[dict]) -> list[str]:
+    return [f"    case {c_msg(m)}: return link_{c_name(m)}_encode(&msg->as.{c_name(m)}, buf, cap);"
+            for m in msgs if m["kind"] != "empty"]
+
+
+def decode_cases(msgs: list[dict]) -> list[str]:
+    return [f"    case {c_msg(m)}: return link_{c_name(m)}_decode(p, len, &out->as.{c_name(m)});"
+            for m in msgs if m["kind"] != "empty"]
 
 
 # ---- Python -------------------------------------------------------------------------------------

@@ -531,3 +531,46 @@ TEST(LinkMsg, CentiDegreesRoundSaturateAndMarkNan)
 }
 
 } // namespace
+
+// The firmware's decoder (link_request_decode, ctrl_link.c) is link_msg_decode
+// for every host -> firmware type, payload length by payload length (results
+// and decoded messages alike), and refuses every firmware -> host type as
+// unknown, whatever its payload: the firmware never takes its own messages.
+TEST(LinkMsg, RequestDecodeIsMsgDecodeForRequestsAndRefusesReplies)
+{
+    uint8_t pattern[LINK_MAX_PAYLOAD_LEN + 1];
+    for (size_t i = 0; i < sizeof pattern; i++) {
+        pattern[i] = static_cast<uint8_t>(i * 7u + 1u);
+    }
+    size_t decoded = 0;
+    for (int t = 0; t < 256; t++) {
+        const uint8_t type = static_cast<uint8_t>(t);
+        for (size_t n = 0; n <= LINK_MAX_PAYLOAD_LEN + 1; n++) {
+            for (const uint8_t *p : {static_cast<const uint8_t *>(pattern), static_cast<const uint8_t *>(nullptr)}) {
+                if (p == nullptr && n > 0) {
+                    continue;
+                }
+                link_msg_t a, b;
+                std::memset(&a, 0xA5, sizeof a);
+                std::memset(&b, 0xA5, sizeof b);
+                const ciqr_err_t ra = link_request_decode(type, p, n, &a);
+                if ((type & 0x80u) != 0u) {
+                    EXPECT_EQ(ra, CIQR_ERR_UNKNOWN) << t << " " << n;
+                    continue;
+                }
+                ASSERT_EQ(ra, link_msg_decode(type, p, n, &b)) << t << " " << n;
+                if (ra == CIQR_OK) {
+                    EXPECT_EQ(std::memcmp(&a, &b, sizeof a), 0) << t << " " << n;
+                    decoded++;
+                }
+            }
+        }
+    }
+    EXPECT_GT(decoded, 10u); // most request types decode at their length
+    link_msg_t d;
+    EXPECT_EQ(link_request_decode(LINK_MSG_MODE_SET, pattern, 1, nullptr), CIQR_ERR_ARG);
+    EXPECT_EQ(link_request_decode(LINK_MSG_MODE_SET, nullptr, 1, &d), CIQR_ERR_ARG);
+    // A reply type that link_msg_decode takes is still refused.
+    Bytes ack = round_trip(blank(LINK_MSG_ACK));
+    EXPECT_EQ(link_request_decode(LINK_MSG_ACK, ack.data(), ack.size(), &d), CIQR_ERR_UNKNOWN);
+}

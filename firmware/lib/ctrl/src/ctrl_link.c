@@ -536,9 +536,8 @@ static void handle_frame(ctrl_t *c, const link_frame_t *f)
     bool ack_req = (f->flags & LINK_FLAG_ACK_REQ) != 0u;
     c->last_rx_us = hal_time_us();
     c->silent = false;
-    /* Firmware -> host types are not requests, whatever they carry. */
-    ciqr_err_t err = (type & 0x80u) != 0u ? CIQR_ERR_UNKNOWN
-                                          : link_msg_decode(type, f->payload, f->payload_len, &c->scratch.msg);
+    /* Firmware -> host types are not requests, whatever they carry (CIQR_ERR_UNKNOWN). */
+    ciqr_err_t err = link_request_decode(type, f->payload, f->payload_len, &c->scratch.msg);
     if (err != CIQR_OK) {
         send_ack(c, type, seq, err, type == LINK_MSG_PARAM_SET ? LINK_PARAM_BY_NAME : 0u);
         return;

@@ -237,6 +237,13 @@ link_result_t link_msg_encode(const link_msg_t *msg, uint8_t *buf, size_t cap);
 ciqr_err_t link_msg_decode(uint8_t type, const uint8_t *payload, size_t len, link_msg_t *out);
 
 /**
+ * link_msg_decode() of the host -> firmware types (below 0x80) only; the
+ * others give CIQR_ERR_UNKNOWN. What a firmware calls: it links none of the
+ * decoders of the messages it sends (about 1.2 KB of flash).
+ */
+ciqr_err_t link_request_decode(uint8_t type, const uint8_t *payload, size_t len, link_msg_t *out);
+
+/**
  * Encode @p msg and frame it in one step, the payload built directly inside
  * @p out (no intermediate buffer).
  * @return the wire length; errors of link_msg_encode() and link_frame_encode().

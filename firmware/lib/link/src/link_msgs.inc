@@ -660,10 +660,15 @@ link_result_t link_msg_encode(const link_msg_t *msg, uint8_t *buf, size_t cap)
     }
 }
 
-ciqr_err_t link_msg_decode(uint8_t type, const uint8_t *p, size_t len, link_msg_t *out)
+/* The decoders of host -> firmware types (below 0x80) alone: a firmware that calls
+ * only this links none of the decoders of its own messages. */
+ciqr_err_t link_request_decode(uint8_t type, const uint8_t *p, size_t len, link_msg_t *out)
 {
     if (out == NULL || (p == NULL && len > 0u)) {
         return CIQR_ERR_ARG;
+    }
+    if ((type & 0x80u) != 0u) {
+        return CIQR_ERR_UNKNOWN;
     }
     out->type = type;
     if (empty_payload_type(type)) {
@@ -683,6 +688,23 @@ ciqr_err_t link_msg_decode(uint8_t type, const uint8_t *p, size_t len, link_msg_
     case LINK_MSG_POSITION_FIX: return link_position_fix_decode(p, len, &out->as.position_fix);
     case LINK_MSG_SENSOR_INJECT: return link_sensor_inject_decode(p, len, &out->as.sensor_inject);
     case LINK_MSG_TIME_STEP: return link_time_step_decode(p, len, &out->as.time_step);
+    default: return CIQR_ERR_UNKNOWN;
+    }
+}
+
+ciqr_err_t link_msg_decode(uint8_t type, const uint8_t *p, size_t len, link_msg_t *out)
+{
+    if ((type & 0x80u) == 0u) {
+        return link_request_decode(type, p, len, out);
+    }
+    if (out == NULL || (p == NULL && len > 0u)) {
+        return CIQR_ERR_ARG;
+    }
+    out->type = type;
+    if (empty_payload_type(type)) {
+        return len == 0u ? OK : CIQR_ERR_FORMAT;
+    }
+    switch (type) {
     case LINK_MSG_ACK: return link_ack_decode(p, len, &out->as.ack);
     case LINK_MSG_INFO: return link_info_decode(p, len, &out->as.info);
     case LINK_MSG_PARAM_DESC: return link_param_desc_decode(p, len, &out->as.param_desc);
