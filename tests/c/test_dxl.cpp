@@ -172,6 +172,34 @@ TEST(DxlCrc, TableAgreesWithBitwisePolynomialOnEveryByteValue)
     }
 }
 
+// dxl_crc_run takes four bytes a step (slicing-by-4, four tables), then a
+// tail of two and of one: every byte value at every place of a step, over a
+// running CRC that is not zero, and every length up to five steps, from a
+// seeded generator, against the bitwise model.
+TEST(DxlCrc, FourBytesAStepAgreesWithBitwiseAtEveryPlaceAndLength)
+{
+    for (int a = 0; a < 256; a++) {
+        for (size_t place = 0; place < 8; place++) {
+            Bytes d{0x12, 0xF0, 0x0F, 0xA5, 0x5A, 0xFF, 0x00, 0x81, 0x3C};
+            d[place] = static_cast<uint8_t>(a);
+            ASSERT_EQ(dxl_crc16(0, d.data(), d.size()), crc16_bitwise(d)) << a << " at " << place;
+        }
+    }
+    uint32_t seed = 12345u;
+    for (int round = 0; round < 2000; round++) {
+        Bytes d(static_cast<size_t>(round % 23));
+        for (auto &b : d) {
+            seed = seed * 1103515245u + 12345u;
+            b = static_cast<uint8_t>(seed >> 16);
+        }
+        ASSERT_EQ(dxl_crc16(0, d.data(), d.size()), crc16_bitwise(d)) << round;
+        for (size_t k = 0; k <= d.size(); k++) { // continued from every split point
+            const uint16_t head = dxl_crc16(0, d.data(), k);
+            ASSERT_EQ(dxl_crc16(head, d.data() + k, d.size() - k), crc16_bitwise(d)) << round << " split " << k;
+        }
+    }
+}
+
 // The parser and encoders start the CRC of a packet at its ID from this
 // constant instead of running the four fixed header bytes through the table.
 TEST(DxlCrc, AfterHeaderConstantIsTheCrcOfTheFixedHeaderStart)
