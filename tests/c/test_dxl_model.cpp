@@ -134,6 +134,36 @@ TEST(DxlModel, DegreesToTicksRoundsToNearestAndClampsToTheRange)
     EXPECT_EQ(dxl_deg_to_ticks(nullptr, 10.0f), 0);
 }
 
+// The batch form (the per-tick goals of all joints) converts each angle as
+// the single call does, golden cases and edges side by side in one batch, and
+// each element alone: no value leaks into its neighbour.
+TEST(DxlModel, DegreesToTicksOfABatchIsEachAngleAlone)
+{
+    const float inf = std::numeric_limits<float>::infinity();
+    for (const auto &m : models()) {
+        const dxl_model_t *model = model_of(m);
+        std::vector<float> deg{inf, -inf, std::nanf(""), 1e30f, -1e30f, 0.0f, -0.0f, 0.49f, -0.51f};
+        for (const auto &c : m["deg_to_ticks"]) {
+            deg.push_back(c[0].get<float>());
+            deg.push_back(std::nanf("")); // a NaN between golden cases
+        }
+        for (int k = -4000; k <= 4000; k += 7) {
+            deg.push_back(static_cast<float>(k) * 0.0999f);
+        }
+        std::vector<int32_t> ticks(deg.size() + 1, 0x5A5A5A5A);
+        dxl_degs_to_ticks(model, deg.data(), ticks.data(), deg.size());
+        for (size_t i = 0; i < deg.size(); i++) {
+            ASSERT_EQ(ticks[i], dxl_deg_to_ticks(model, deg[i])) << m["name"] << " " << i << " " << deg[i];
+        }
+        EXPECT_EQ(ticks[deg.size()], 0x5A5A5A5A); // n, not one more
+    }
+    float one = 5.0f;
+    int32_t t = 7;
+    dxl_degs_to_ticks(nullptr, &one, &t, 1u);
+    EXPECT_EQ(t, 0);
+    dxl_degs_to_ticks(&dxl_model_xl320, nullptr, nullptr, 0u); // nothing to do, nothing touched
+}
+
 TEST(DxlModel, TicksToDegreesIsTheInverseAndDoesNotClamp)
 {
     for (const auto &m : models()) {

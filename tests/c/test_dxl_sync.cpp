@@ -391,6 +391,63 @@ TEST(DxlSync, InitRejectsRequestsItCannotHold)
     EXPECT_EQ(dxl_sync_read_init(&sr, 0, 4, many, DXL_SYNC_IDS_MAX), CIQR_OK);
 }
 
+// Init takes a rising list turned round (the tick's rotating poll order)
+// without the general duplicate check; whatever the shortcut, it must say
+// what a plain uniqueness-and-range check says: every rotation of rising
+// lists, the same with one ID repeated or moved, IDs past 252, and seeded
+// random lists of small IDs (many repeats).
+TEST(DxlSync, InitAcceptsExactlyTheListsOfUniqueValidIds)
+{
+    auto expected = [](const std::vector<uint8_t> &ids) {
+        bool seen[256] = {false};
+        for (uint8_t id : ids) {
+            if (id > DXL_ID_MAX || seen[id]) {
+                return CIQR_ERR_ARG;
+            }
+            seen[id] = true;
+        }
+        return CIQR_OK;
+    };
+    std::vector<std::vector<uint8_t>> lists;
+    for (const std::vector<uint8_t> &base : {std::vector<uint8_t>{1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12},
+                                             std::vector<uint8_t>{3, 7, 8, 20, 250, 252},
+                                             std::vector<uint8_t>{5, 6, 200, 253}, std::vector<uint8_t>{9}}) {
+        for (size_t r = 0; r < base.size(); r++) {
+            std::vector<uint8_t> rot(base.begin() + static_cast<long>(r), base.end());
+            rot.insert(rot.end(), base.begin(), base.begin() + static_cast<long>(r));
+            lists.push_back(rot);
+            for (size_t k = 0; k < rot.size(); k++) {
+                std::vector<uint8_t> v = rot;
+                v.push_back(rot[k]); // a repeat at the end
+                lists.push_back(v);
+                v = rot;
+                v[k] = rot[(k + 1) % rot.size()]; // a repeat in place
+                lists.push_back(v);
+                v = rot;
+                v[k] = static_cast<uint8_t>(rot[k] + 1); // moved up: a repeat, a new ID or past 252
+                lists.push_back(v);
+            }
+        }
+    }
+    uint32_t seed = 777u;
+    for (int round = 0; round < 3000; round++) {
+        std::vector<uint8_t> v(1 + round % 12);
+        for (auto &id : v) {
+            seed = seed * 1103515245u + 12345u;
+            id = static_cast<uint8_t>((seed >> 16) % 16u);
+        }
+        lists.push_back(v);
+    }
+    size_t ok = 0;
+    for (const auto &ids : lists) {
+        dxl_sync_read_t sr;
+        const ciqr_err_t want = expected(ids);
+        ASSERT_EQ(dxl_sync_read_init(&sr, 37, 14, ids.data(), ids.size()), want) << ::testing::PrintToString(ids);
+        ok += want == CIQR_OK;
+    }
+    EXPECT_GT(ok, 100u);
+}
+
 TEST(DxlSync, GoalPositionsOfTwelveXl320sInOneSyncWrite)
 {
     uint8_t ids[12];

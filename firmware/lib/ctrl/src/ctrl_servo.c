@@ -266,9 +266,7 @@ ciqr_err_t ctrl_arm(ctrl_t *c)
         }
     }
     (void)kin_clamp_deg(&kin_limits_default, c->sv.cmd_deg);
-    for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
-        ticks[j] = dxl_deg_to_ticks(k_model, c->sv.cmd_deg[j]);
-    }
+    dxl_degs_to_ticks(k_model, c->sv.cmd_deg, ticks, CIQR_NUM_JOINTS);
     sync_write(c, DXL_ITEM_GOAL_POSITION, arm, ticks, 0);
     sync_write(c, DXL_ITEM_TORQUE_ENABLE, arm, NULL, 1);
     c->armed = true;
@@ -546,9 +544,7 @@ void ctrl_servo_io(ctrl_t *c, uint32_t now_us)
     c->sv.goal_mask = 0u;
     if (c->armed && drive != 0u) {
         int32_t ticks[CIQR_NUM_JOINTS];
-        for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
-            ticks[j] = dxl_deg_to_ticks(k_model, c->sv.cmd_deg[j]);
-        }
+        dxl_degs_to_ticks(k_model, c->sv.cmd_deg, ticks, CIQR_NUM_JOINTS);
         sync_write(c, DXL_ITEM_GOAL_POSITION, drive, ticks, 0);
         c->sv.goal_mask = drive;
     }

@@ -559,6 +559,9 @@ const dxl_item_t *dxl_model_item(const dxl_model_t *m, dxl_item_id_t item);
  */
 int32_t dxl_deg_to_ticks(const dxl_model_t *m, float deg);
 
+/** dxl_deg_to_ticks() of the @p n angles @p deg into @p ticks (the per-tick goals, in one call). */
+void dxl_degs_to_ticks(const dxl_model_t *m, const float *deg, int32_t *ticks, size_t n);
+
 /**
  * Ticks read from the servo to degrees from the centre. Not clamped: a
  * reading outside the range (multi-turn, a fault) is reported as it is.

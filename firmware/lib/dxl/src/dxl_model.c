@@ -169,24 +169,41 @@ int32_t dxl_clamp_ticks(const dxl_model_t *m, int32_t ticks)
     return ticks;
 }
 
-int32_t dxl_deg_to_ticks(const dxl_model_t *m, float deg)
+void dxl_degs_to_ticks(const dxl_model_t *m, const float *deg, int32_t *ticks, size_t n)
 {
     if (m == NULL) {
-        return 0;
+        for (size_t i = 0; i < n; i++) {
+            ticks[i] = 0;
+        }
+        return;
     }
-    if (deg != deg) { /* NaN: hold the joint at its centre rather than at an end stop */
-        return m->position_center_ticks;
+    /* The model's constants once for the whole batch (the goals of every joint, per tick). */
+    const int32_t center = m->position_center_ticks, lo = m->position_min_ticks, hi = m->position_max_ticks;
+    const float center_f = (float)center, lo_f = (float)lo, hi_f = (float)hi, per_deg = m->ticks_per_deg;
+    for (size_t i = 0; i < n; i++) {
+        const float d = deg[i];
+        if (d != d) { /* NaN: hold the joint at its centre rather than at an end stop */
+            ticks[i] = center;
+            continue;
+        }
+        /* Clamp in float first, so +-inf and huge angles never reach the int conversion. */
+        const float t = center_f + d * per_deg;
+        if (t <= lo_f) {
+            ticks[i] = lo;
+        } else if (t >= hi_f) {
+            ticks[i] = hi;
+        } else {
+            /* min < t < max here, so the rounded value is inside the range already. */
+            ticks[i] = (t >= 0.0f) ? (int32_t)(t + 0.5f) : -(int32_t)(0.5f - t);
+        }
     }
-    /* Clamp in float first, so +-inf and huge angles never reach the int conversion. */
-    const float t = (float)m->position_center_ticks + deg * m->ticks_per_deg;
-    if (t <= (float)m->position_min_ticks) {
-        return m->position_min_ticks;
-    }
-    if (t >= (float)m->position_max_ticks) {
-        return m->position_max_ticks;
-    }
-    /* min < t < max here, so the rounded value is inside the range already. */
-    return (t >= 0.0f) ? (int32_t)(t + 0.5f) : -(int32_t)(0.5f - t);
+}
+
+int32_t dxl_deg_to_ticks(const dxl_model_t *m, float deg)
+{
+    int32_t ticks;
+    dxl_degs_to_ticks(m, &deg, &ticks, 1u);
+    return ticks;
 }
 
 float dxl_ticks_to_deg(const dxl_model_t *m, int32_t ticks)

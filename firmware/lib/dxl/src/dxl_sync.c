@@ -12,6 +12,26 @@
 #include "dxl.h"
 #include "dxl_private.h"
 
+/*
+ * True when @p ids (@p n > 0) is a strictly rising list turned round (a
+ * rotation, as the tick's poll order is: ctrl_servo.c), which alone makes
+ * the IDs unique: rising but for at most one step down, past which the list
+ * stays below its first ID. *top is then the largest ID. Anything else is
+ * left to the general check.
+ */
+static bool rotated_rising(const uint8_t *ids, size_t n, uint8_t *top)
+{
+    size_t descents = 0u;
+    *top = ids[n - 1u];
+    for (size_t i = 1u; i < n; i++) {
+        if (ids[i] <= ids[i - 1u]) {
+            descents++;
+            *top = ids[i - 1u];
+        }
+    }
+    return descents == 0u || (descents == 1u && ids[n - 1u] < ids[0]);
+}
+
 ciqr_err_t dxl_sync_read_init(dxl_sync_read_t *sr, uint16_t address, uint16_t length, const uint8_t *ids,
                               size_t n_ids)
 {
@@ -22,14 +42,17 @@ ciqr_err_t dxl_sync_read_init(dxl_sync_read_t *sr, uint16_t address, uint16_t le
     if (n_ids > DXL_SYNC_IDS_MAX || length > DXL_SYNC_DATA_MAX) {
         return CIQR_ERR_RANGE;
     }
-    uint32_t seen[(DXL_ID_MAX + 32u) / 32u] = {0u}; /* each ID once: one bit per ID, not a search */
-    for (size_t i = 0; i < n_ids; i++) {
-        const uint8_t id = ids[i];
-        const uint32_t bit = 1u << (id & 31u);
-        if (id > DXL_ID_MAX || (seen[id >> 5] & bit) != 0u) {
-            return CIQR_ERR_ARG;
+    uint8_t top;
+    if (!rotated_rising(ids, n_ids, &top) || top > DXL_ID_MAX) {
+        uint32_t seen[(DXL_ID_MAX + 32u) / 32u] = {0u}; /* each ID once: one bit per ID, not a search */
+        for (size_t i = 0; i < n_ids; i++) {
+            const uint8_t id = ids[i];
+            const uint32_t bit = 1u << (id & 31u);
+            if (id > DXL_ID_MAX || (seen[id >> 5] & bit) != 0u) {
+                return CIQR_ERR_ARG;
+            }
+            seen[id >> 5] |= bit;
         }
-        seen[id >> 5] |= bit;
     }
     /* Set up per tick (the caller's list follows the faults): the answers
      * (error[], data[]) are not cleared, since they are read only under their
