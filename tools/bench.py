@@ -12,9 +12,12 @@ The control tick is the QEMU tick bench (tests/qemu/core_check/tick_bench.c)
 built for the host: the whole application trotting twelve XL-320s of the
 simulator's native bank, every task due in the tick's period counted
 (callgrind, inclusive cost of bench_measured_poll) less the emulator's own
-instructions (xlb_port_bus_fn, inclusive), divided by the ticks. It is run
-without telemetry and with telemetry at the control rate (50 Hz). Both trees
-are compiled by the same command, so the figures compare the code alone.
+instructions (xlb_port_bus_fn, inclusive), divided by the ticks. It runs at
+each tree's own ctrl.rate_hz default, three ways: with the firmware's default
+telemetry (telem.rate_hz 10: the figure issue 13 calls the tick "without
+telemetry"), with telemetry off, and with telemetry at the control rate (a
+frame every tick, the longest tick). Both trees are compiled by the same
+command, so the figures compare the code alone.
 
 The baseline (--baseline, default main at 2557cba, before issue 13) is
 exported with `git archive` into the build folder (no worktree is added to
@@ -34,7 +37,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 TICK_SOURCES = ("tests/qemu/core_check/tick_bench.c", "tests/qemu/core_check/core_check_host.c")
-TICK_RATE_HZ = 50  # ctrl.rate_hz default: telemetry at this rate is one frame a tick
+# The tick bench's telemetry (tests/qemu/core_check/tick_bench.c, argument "telemetry HOW") and the row of each.
+TICK_ROWS = {"default": "ctrl_tick (default telemetry, 10 Hz)", "off": "ctrl_tick (telemetry off)",
+             "tick": "ctrl_tick (+ telemetry every tick)"}
 
 
 def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
@@ -86,20 +91,22 @@ def inclusive(annotated: str, function: str) -> int:
     return int(match.group(1).replace(",", "")) if match else 0
 
 
-def tick_instructions(binary: Path, telemetry_hz: int) -> float:
-    """Instructions of the firmware per control tick (the emulator's taken out)."""
+def tick_instructions(binary: Path, telemetry: str) -> tuple[float, int]:
+    """Instructions of the firmware per control tick (the emulator's taken out), and the tree's control rate
+    (0 when its tick bench does not say: a tree before the rate line)."""
+    args = [] if telemetry == "default" else ["telemetry", telemetry]
     with tempfile.TemporaryDirectory() as tmp:
         out_file = Path(tmp) / "callgrind.out"
         result = run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out_file}",
-                      "--toggle-collect=bench_measured_poll", "--collect-atstart=no", str(binary), "telemetry",
-                      str(telemetry_hz)])
+                      "--toggle-collect=bench_measured_poll", "--collect-atstart=no", str(binary), *args])
         if "ok trotting" not in result.stdout:
             raise SystemExit(f"bench: the tick bench did not trot: {result.stdout}")
         ticks = int(re.search(r"^counts ctrl_tick \d+ (\d+)$", result.stdout, re.MULTILINE).group(1))
+        rate = re.search(r"^counts ctrl_rate_hz (\d+) 0$", result.stdout, re.MULTILINE)
         annotated = run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out_file)]).stdout
     total = inclusive(annotated, "bench_measured_poll")
     emulator = inclusive(annotated, "xlb_port_bus_fn")
-    return (total - emulator) / ticks
+    return (total - emulator) / ticks, int(rate.group(1)) if rate else 0
 
 
 def export_tree(rev: str, dest: Path) -> Path:
@@ -133,6 +140,7 @@ def main() -> int:
     if not args.no_baseline:
         trees["base"] = export_tree(args.baseline, build_dir / "baseline" / "src")
     figures: dict[str, dict[str, float]] = {}
+    rates: dict[str, int] = {}
     repeat = 1
     names: list[str] = []
     for label, tree in trees.items():
@@ -145,15 +153,17 @@ def main() -> int:
             names = listing[1:]
         figures[label] = {name: instructions(binary, name) / repeat for name in listing[1:]}
         tick = build_tick(tree, out / "tick")
-        figures[label]["ctrl_tick (no telemetry)"] = tick_instructions(tick, 0)
-        figures[label][f"ctrl_tick (+ telemetry {TICK_RATE_HZ} Hz)"] = tick_instructions(tick, TICK_RATE_HZ)
+        for how, row_name in TICK_ROWS.items():
+            figures[label][row_name], rates[label] = tick_instructions(tick, how)
     base_label = f"main {args.baseline}" if "base" in figures else ""
     print(f"Host instructions per call (valgrind callgrind, x86-64 -O3, mean of {repeat} calls; "
           f"the tick: mean of 50 ticks, emulator excluded):")
     print(f"  {'':<40} {base_label:>10} {'now':>10}")
-    for name in [*names, "ctrl_tick (no telemetry)", f"ctrl_tick (+ telemetry {TICK_RATE_HZ} Hz)"]:
+    for name in [*names, *TICK_ROWS.values()]:
         print(row(name, figures.get("base", {}).get(name), figures["now"][name]))
-    print("  target: a control tick <= 5000 (issue 13)")
+    print("  the tick at each tree's ctrl.rate_hz default: "
+          + ", ".join(f"{'now' if k == 'now' else base_label} {v} Hz" for k, v in rates.items()))
+    print("  target: a control tick <= 5000 with the default telemetry (issue 13)")
     print()
     cross = subprocess.run([sys.executable, str(REPO / "tools" / "check_cross.py"),
                             str(build_dir / "cortex-m4")], text=True)

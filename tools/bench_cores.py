@@ -33,7 +33,6 @@ sys.path.insert(0, str(REPO / "tests" / "qemu"))
 from qemu_core import TARGETS, TICK_TARGET, build, build_tick_bench, instructions_per_call, run  # noqa: E402
 
 M3_HZ = 72_000_000
-TICK_RATE_HZ = 50    # ctrl.rate_hz default
 IMU_RATE_HZ = 100    # one sample every 10 ms (ahrs_default_settings.sample_period_s)
 
 
@@ -50,11 +49,11 @@ def main() -> int:
         for target in ("m3", "m4f", "m7"):
             lines = run(target, build(target, Path(tmp) / target), icount=True)
             ahrs[target] = instructions_per_call(lines, target)["ahrs_update"]
-        lines = run(TICK_TARGET, build_tick_bench(Path(tmp) / "tick"), icount=True, timeout_s=300)
-        if "ok trotting" not in lines:
-            print(f"bench_cores: the tick bench did not trot: {lines}", file=sys.stderr)
+        tick_lines = run(TICK_TARGET, build_tick_bench(Path(tmp) / "tick"), icount=True, timeout_s=300)
+        if "ok trotting" not in tick_lines:
+            print(f"bench_cores: the tick bench did not trot: {tick_lines}", file=sys.stderr)
             return 1
-        tick = instructions_per_call(lines, TICK_TARGET)
+        tick = instructions_per_call(tick_lines, TICK_TARGET)
         base_tick = None
         if args.baseline_tree is not None:
             lines = run(TICK_TARGET, build_tick_bench(Path(tmp) / "tick-base", Path(args.baseline_tree)), icount=True,
@@ -70,11 +69,13 @@ def main() -> int:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps({"m3_ctrl_tick": tick["ctrl_tick"], "m3_ctrl_tick_max": tick["ctrl_tick_max"]}))
-    period_cycles = M3_HZ / TICK_RATE_HZ
-    load = (tick["ctrl_tick"] + ahrs["m3"] * IMU_RATE_HZ / TICK_RATE_HZ) / period_cycles
-    print(f"OpenCM9.04 budget: {period_cycles:.0f} cycles a {1000 / TICK_RATE_HZ:.0f} ms tick at 72 MHz; "
-          f"tick + {IMU_RATE_HZ // TICK_RATE_HZ} AHRS updates use {100 * load:.1f} % at 1 cycle an instruction, "
-          f"{200 * load:.1f} % at 2")
+    # The tree's ctrl.rate_hz default, as the tick bench prints it ("counts ctrl_rate_hz N 0").
+    rate_hz = next((int(line.split()[2]) for line in tick_lines if line.startswith("counts ctrl_rate_hz ")), 50)
+    period_cycles = M3_HZ / rate_hz
+    load = (tick["ctrl_tick"] + ahrs["m3"] * IMU_RATE_HZ / rate_hz) / period_cycles
+    print(f"OpenCM9.04 budget at ctrl.rate_hz {rate_hz}: {period_cycles:.0f} cycles a {1000 / rate_hz:.1f} ms tick "
+          f"at 72 MHz; tick + {IMU_RATE_HZ / rate_hz:g} AHRS updates use {100 * load:.1f} % at 1 cycle an "
+          f"instruction, {200 * load:.1f} % at 2")
     return 0
 
 

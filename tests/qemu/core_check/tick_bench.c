@@ -17,7 +17,10 @@
  * core_check_host.c): tools/bench.py counts its instructions under callgrind
  * inside bench_measured_poll() with hal_bus_write/hal_bus_read toggled out
  * (the emulator), and divides by the ticks it prints. Argument "telemetry
- * HZ": the host asks for telemetry at HZ first (0: none, the default).
+ * HZ": the host asks for telemetry at HZ first; without it the firmware's
+ * default (telem.rate_hz) runs. HZ "off" switches telemetry off, "tick" asks
+ * for it at the control rate (a frame every tick), whatever the tree's
+ * ctrl.rate_hz; the program prints that rate ("counts ctrl_rate_hz N 0").
  */
 #include <math.h>
 #include <stdint.h>
@@ -167,7 +170,23 @@ __attribute__((noinline)) void bench_measured_poll(void)
     ctrl_poll(&s_ctrl);
 }
 
-static int bench_run(uint16_t telemetry_hz)
+/* bench_run()'s telemetry: the firmware's default, off, at the control rate, or at a rate in Hz. */
+#define TELEMETRY_DEFAULT (-1)
+#define TELEMETRY_OFF 0
+#define TELEMETRY_EVERY_TICK (-2)
+
+static uint32_t ctrl_rate_hz(void)
+{
+    size_t index = 0u;
+    uint32_t hz = 0u;
+    if (params_find(ctrl_params(&s_ctrl), "ctrl.rate_hz", &index) != CIQR_OK ||
+        params_get_u32(ctrl_params(&s_ctrl), index, &hz) != CIQR_OK) {
+        return 0u;
+    }
+    return hz;
+}
+
+static int bench_run(int32_t telemetry)
 {
     const xlb_model_t model = {0.39, 114.0 * 2.0 * 3.14159265358979 / 60.0, 300.0 / 1024.0, 0.1, 512, 74, 32, 29};
     if (xlb_bank_size() > sizeof s_bank || xlb_port_size() > sizeof s_port ||
@@ -187,7 +206,9 @@ static int bench_run(uint16_t telemetry_hz)
     const uint8_t trot = LINK_MODE_TROT;
     send(LINK_MSG_ARM, NULL, 0u);
     send(LINK_MSG_MODE_SET, &trot, 1u);
-    if (telemetry_hz > 0u) {
+    const uint32_t rate_hz = ctrl_rate_hz();
+    if (telemetry != TELEMETRY_DEFAULT) {
+        const uint32_t telemetry_hz = telemetry == TELEMETRY_EVERY_TICK ? rate_hz : (uint32_t)telemetry;
         uint8_t cfg[2] = {(uint8_t)telemetry_hz, (uint8_t)(telemetry_hz >> 8)};
         send(LINK_MSG_TELEMETRY_CONFIG, cfg, sizeof cfg);
     }
@@ -208,6 +229,7 @@ static int bench_run(uint16_t telemetry_hz)
     }
     out_str(s_ctrl.armed && s_ctrl.mode == LINK_MODE_TROT && s_ctrl.sv.fault_mask == 0u ? "ok trotting\n"
                                                                                       : "FAIL not trotting\n");
+    out_u32_line("ctrl_rate_hz", rate_hz, 0u); /* no calls: not a count (qemu_core.instructions_per_call) */
     out_u32_line("ctrl_tick", total, ticks);
     out_u32_line("ctrl_tick_max", worst, 1u);
     out_str("done ok\n");
@@ -218,11 +240,17 @@ static int bench_run(uint16_t telemetry_hz)
 #ifdef TICK_BENCH_HOST
 int main(int argc, char **argv)
 {
-    return bench_run(argc == 3 && strcmp(argv[1], "telemetry") == 0 ? (uint16_t)atoi(argv[2]) : 0u);
+    int32_t telemetry = TELEMETRY_DEFAULT;
+    if (argc == 3 && strcmp(argv[1], "telemetry") == 0) {
+        telemetry = strcmp(argv[2], "off") == 0    ? TELEMETRY_OFF
+                    : strcmp(argv[2], "tick") == 0 ? TELEMETRY_EVERY_TICK
+                                                   : (int32_t)atoi(argv[2]);
+    }
+    return bench_run(telemetry);
 }
 #else
 int main(void)
 {
-    return bench_run(0u);
+    return bench_run(TELEMETRY_DEFAULT);
 }
 #endif
