@@ -7,7 +7,12 @@
 
 extern "C" {
 #include "ciqr_crc.h"
+#include "ciqr_le.h"
 }
+
+#include <cmath>
+#include <cstring>
+#include <limits>
 
 namespace {
 
@@ -84,3 +89,43 @@ TEST(Crc, IncrementalEqualsOneShot)
 }
 
 }  // namespace
+
+// ciqr_f32_order stands in for float compares (dxl_degs_to_ticks, link_cdeg_from_deg):
+// for every pair of non-NaN floats among the edges (zeros of both signs,
+// denormals, the largest finite, infinities, the clamps' constants) and seeded
+// random bit patterns, each of <, <=, ==, >=, > says what the float compare
+// says; ciqr_f32_is_nan is std::isnan on all of them and on NaNs of both signs.
+TEST(FloatOrder, IntegerKeysCompareAsTheFloatsDo)
+{
+    auto from_bits = [](uint32_t u) {
+        float f;
+        std::memcpy(&f, &u, sizeof f);
+        return f;
+    };
+    const float inf = std::numeric_limits<float>::infinity();
+    std::vector<float> v{0.0f, -0.0f, 1e-45f, -1e-45f, 1.17549435e-38f, -1.17549435e-38f,
+                         std::numeric_limits<float>::max(), -std::numeric_limits<float>::max(), inf, -inf,
+                         0.5f, -0.5f, 1.0f, 32766.5f, -32766.5f, 32766.49f, 1023.0f, 1022.9999f, 0.49999997f};
+    uint32_t seed = 99u;
+    for (int i = 0; i < 400; i++) {
+        seed = seed * 1664525u + 1013904223u;
+        const float f = from_bits(seed);
+        if (!std::isnan(f)) {
+            v.push_back(f);
+        }
+    }
+    for (float a : v) {
+        ASSERT_FALSE(ciqr_f32_is_nan(a)) << a;
+        for (float b : v) {
+            const int32_t ka = ciqr_f32_order(a), kb = ciqr_f32_order(b);
+            ASSERT_EQ(ka < kb, a < b) << a << " " << b;
+            ASSERT_EQ(ka <= kb, a <= b) << a << " " << b;
+            ASSERT_EQ(ka == kb, a == b) << a << " " << b;
+            ASSERT_EQ(ka >= kb, a >= b) << a << " " << b;
+            ASSERT_EQ(ka > kb, a > b) << a << " " << b;
+        }
+    }
+    for (uint32_t nan : {0x7FC00000u, 0xFFC00000u, 0x7F800001u, 0xFF800001u, 0x7FFFFFFFu, 0xFFFFFFFFu}) {
+        EXPECT_TRUE(ciqr_f32_is_nan(from_bits(nan))) << std::hex << nan;
+    }
+}

@@ -394,13 +394,18 @@ static void check_motion(ctrl_t *c, unsigned j, const uint8_t *d, float present,
     }
     const float cmd = c->sv.cmd_deg[j];
     const float gap = fabsf(cmd - present); /* == fabsf(present - cmd): IEEE subtraction is exact under negation */
-    if (gap <= CTRL_PF(c, CTRL_P_F_JAM_DEG)) {
+    /* gap is >= 0 or NaN, and the thresholds are finite and positive (their
+     * bounds): the bits of such floats, as unsigned integers, order as the
+     * floats compare, with NaN above everything (never within). The same
+     * decisions as gap <= threshold, without a soft-float call on the M3. */
+    const uint32_t gap_bits = ciqr_le_f32_bits(gap);
+    if (gap_bits <= ciqr_le_f32_bits(CTRL_PF(c, CTRL_P_F_JAM_DEG))) {
         c->sv.jam_mask &= (uint16_t)~bit; /* close to its goal: healthy */
     } else if (jammed(c, j, d, present, cmd, gap, now_us)) {
         fail(c, j, LINK_SERVO_FAULT_JAMMED, d[OFF_HW_ERROR]);
         return;
     }
-    if (gap <= CTRL_PF(c, CTRL_P_F_TRACK_DEG)) {
+    if (gap_bits <= ciqr_le_f32_bits(CTRL_PF(c, CTRL_P_F_TRACK_DEG))) {
         c->sv.tracking_mask &= (uint16_t)~bit;
     } else if ((c->sv.tracking_mask & bit) == 0u) {
         c->sv.tracking_mask |= bit;
@@ -415,8 +420,10 @@ static void check_answer(ctrl_t *c, unsigned j, const uint8_t *d, uint8_t error_
 {
     uint16_t bit = (uint16_t)(1u << j);
     int32_t ticks = (int32_t)ciqr_le_get_u16(d); /* Present Position: 2 bytes, unsigned */
-    /* dxl_ticks_to_deg(k_model, ticks), the same float operations, without the call per servo. */
-    const float present = ((float)ticks - (float)k_model->position_center_ticks) / k_model->ticks_per_deg;
+    /* dxl_ticks_to_deg(k_model, ticks) without the call per servo: the same
+     * value, since (float)ticks - (float)centre is exact (both integers below
+     * 2^24) and so equals (float)(ticks - centre), a subtraction in integers. */
+    const float present = (float)(ticks - k_model->position_center_ticks) / k_model->ticks_per_deg;
     c->sv.present_deg[j] = present;
     c->sv.present_mask |= bit;
     c->sv.seen_mask |= bit;

@@ -8,6 +8,7 @@
  */
 #include <string.h>
 
+#include "ciqr_le.h"
 #include "dxl.h"
 
 #define U DXL_FORMAT_UNSIGNED
@@ -177,24 +178,28 @@ void dxl_degs_to_ticks(const dxl_model_t *m, const float *deg, int32_t *ticks, s
         }
         return;
     }
-    /* The model's constants once for the whole batch (the goals of every joint, per tick). */
+    /* The model's constants once for the whole batch (the goals of every joint,
+     * per tick); the clamps compare integer keys, the same decisions as the
+     * float compares (ciqr_f32_order) without a soft-float call each. */
     const int32_t center = m->position_center_ticks, lo = m->position_min_ticks, hi = m->position_max_ticks;
-    const float center_f = (float)center, lo_f = (float)lo, hi_f = (float)hi, per_deg = m->ticks_per_deg;
+    const float center_f = (float)center, per_deg = m->ticks_per_deg;
+    const int32_t lo_key = ciqr_f32_order((float)lo), hi_key = ciqr_f32_order((float)hi);
     for (size_t i = 0; i < n; i++) {
         const float d = deg[i];
-        if (d != d) { /* NaN: hold the joint at its centre rather than at an end stop */
+        if (ciqr_f32_is_nan(d)) { /* NaN: hold the joint at its centre rather than at an end stop */
             ticks[i] = center;
             continue;
         }
         /* Clamp in float first, so +-inf and huge angles never reach the int conversion. */
         const float t = center_f + d * per_deg;
-        if (t <= lo_f) {
+        const int32_t t_key = ciqr_f32_order(t);
+        if (t_key <= lo_key) {
             ticks[i] = lo;
-        } else if (t >= hi_f) {
+        } else if (t_key >= hi_key) {
             ticks[i] = hi;
         } else {
             /* min < t < max here, so the rounded value is inside the range already. */
-            ticks[i] = (t >= 0.0f) ? (int32_t)(t + 0.5f) : -(int32_t)(0.5f - t);
+            ticks[i] = (t_key >= 0) ? (int32_t)(t + 0.5f) : -(int32_t)(0.5f - t);
         }
     }
 }
