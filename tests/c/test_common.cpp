@@ -7,7 +7,7 @@
 
 extern "C" {
 #include "ciqr_crc.h"
-#include "ciqr_le.h"
+#include "ciqr_fcmp.h"
 }
 
 #include <cmath>
@@ -123,6 +123,10 @@ TEST(FloatOrder, IntegerKeysCompareAsTheFloatsDo)
             ASSERT_EQ(ka == kb, a == b) << a << " " << b;
             ASSERT_EQ(ka >= kb, a >= b) << a << " " << b;
             ASSERT_EQ(ka > kb, a > b) << a << " " << b;
+            ASSERT_EQ(ciqr_f32_lt(a, b), a < b) << a << " " << b; // this build's variant
+            ASSERT_EQ(ciqr_f32_le(a, b), a <= b) << a << " " << b;
+            ASSERT_EQ(ciqr_f32_gt(a, b), a > b) << a << " " << b;
+            ASSERT_EQ(ciqr_f32_ge(a, b), a >= b) << a << " " << b;
         }
     }
     for (uint32_t nan : {0x7FC00000u, 0xFFC00000u, 0x7F800001u, 0xFF800001u, 0x7FFFFFFFu, 0xFFFFFFFFu}) {

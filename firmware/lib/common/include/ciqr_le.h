@@ -83,23 +83,4 @@ static inline int ciqr_le_f32_bits_finite(uint32_t u)
     return (u & 0x7F800000u) != 0x7F800000u;
 }
 
-/* NaN, on the bits (no soft-float compare on a core without an FPU). */
-static inline int ciqr_f32_is_nan(float f)
-{
-    return (ciqr_le_f32_bits(f) & 0x7FFFFFFFu) > 0x7F800000u;
-}
-
-/*
- * An integer that orders floats as IEEE 754 compares them, for any two that
- * are not NaN (-0 and +0 come out equal, as they compare): a < b exactly when
- * ciqr_f32_order(a) < ciqr_f32_order(b), and so for <=, ==, >=, >. The same
- * decisions as the float compares, in integer instructions: on the
- * OpenCM9.04's Cortex-M3 (soft float) each float compare is a library call.
- */
-static inline int32_t ciqr_f32_order(float f)
-{
-    const uint32_t u = ciqr_le_f32_bits(f);
-    return (u & 0x80000000u) != 0u ? -(int32_t)(u & 0x7FFFFFFFu) : (int32_t)u;
-}
-
 #endif /* CIQR_LE_H */

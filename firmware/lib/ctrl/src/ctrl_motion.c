@@ -5,6 +5,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "ciqr_fcmp.h"
 #include "ctrl_private.h"
 
 uint16_t ctrl_damaged_joints(const ctrl_t *c)
@@ -177,6 +178,8 @@ static void slew_and_clamp(ctrl_t *c, const float q[CIQR_NUM_JOINTS], float dt_s
 {
     float tick_s = 1.0f / (float)CTRL_PU(c, CTRL_P_CTRL_RATE);
     float step = CTRL_PF(c, CTRL_P_MAX_SPEED) * (dt_s < 2.0f * tick_s ? dt_s : 2.0f * tick_s);
+    /* The compares through ciqr_fcmp.h (no soft-float call each on the M3);
+     * step is never NaN (a product of bounded parameters). */
     for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
         if (!c->armed) {
             /* Limp: the command follows the joint, so ARM starts from here. */
@@ -184,10 +187,10 @@ static void slew_and_clamp(ctrl_t *c, const float q[CIQR_NUM_JOINTS], float dt_s
             continue;
         }
         float d = q[j] - c->sv.cmd_deg[j];
-        if (!isfinite(d)) {
+        if (!ciqr_le_f32_bits_finite(ciqr_le_f32_bits(d))) {
             d = 0.0f;
         }
-        d = d > step ? step : (d < -step ? -step : d);
+        d = ciqr_f32_gt(d, step) ? step : (ciqr_f32_lt(d, -step) ? -step : d);
         c->sv.cmd_deg[j] += d;
     }
     (void)kin_clamp_deg(&kin_limits_default, c->sv.cmd_deg);

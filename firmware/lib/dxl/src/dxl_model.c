@@ -8,7 +8,7 @@
  */
 #include <string.h>
 
-#include "ciqr_le.h"
+#include "ciqr_fcmp.h"
 #include "dxl.h"
 
 #define U DXL_FORMAT_UNSIGNED
@@ -179,11 +179,9 @@ void dxl_degs_to_ticks(const dxl_model_t *m, const float *deg, int32_t *ticks, s
         return;
     }
     /* The model's constants once for the whole batch (the goals of every joint,
-     * per tick); the clamps compare integer keys, the same decisions as the
-     * float compares (ciqr_f32_order) without a soft-float call each. */
+     * per tick); the clamps through ciqr_fcmp.h (no soft-float call on the M3). */
     const int32_t center = m->position_center_ticks, lo = m->position_min_ticks, hi = m->position_max_ticks;
-    const float center_f = (float)center, per_deg = m->ticks_per_deg;
-    const int32_t lo_key = ciqr_f32_order((float)lo), hi_key = ciqr_f32_order((float)hi);
+    const float center_f = (float)center, lo_f = (float)lo, hi_f = (float)hi, per_deg = m->ticks_per_deg;
     for (size_t i = 0; i < n; i++) {
         const float d = deg[i];
         if (ciqr_f32_is_nan(d)) { /* NaN: hold the joint at its centre rather than at an end stop */
@@ -192,14 +190,13 @@ void dxl_degs_to_ticks(const dxl_model_t *m, const float *deg, int32_t *ticks, s
         }
         /* Clamp in float first, so +-inf and huge angles never reach the int conversion. */
         const float t = center_f + d * per_deg;
-        const int32_t t_key = ciqr_f32_order(t);
-        if (t_key <= lo_key) {
+        if (ciqr_f32_le(t, lo_f)) {
             ticks[i] = lo;
-        } else if (t_key >= hi_key) {
+        } else if (ciqr_f32_ge(t, hi_f)) {
             ticks[i] = hi;
         } else {
             /* min < t < max here, so the rounded value is inside the range already. */
-            ticks[i] = (t_key >= 0) ? (int32_t)(t + 0.5f) : -(int32_t)(0.5f - t);
+            ticks[i] = ciqr_f32_ge(t, 0.0f) ? (int32_t)(t + 0.5f) : -(int32_t)(0.5f - t);
         }
     }
 }

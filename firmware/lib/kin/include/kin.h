@@ -179,7 +179,8 @@ ciqr_err_t kin_ik_body(const kin_geom_t *geom, const kin_mount_t *mount, const k
 /**
  * Clamp 12 joint targets (degrees, index CIQR_JOINT_INDEX) into @p lim in
  * place. A NaN target becomes 0 deg (the servo centre) clamped into its
- * limits, so a bad gait value never reaches a servo.
+ * limits, so a bad gait value never reaches a servo. @p lim is one that
+ * kin_limits_check() accepts (no NaN limit).
  * @return bit i set for each joint i that was changed (0: nothing clamped);
  *         0 and nothing done for NULL arguments.
  */

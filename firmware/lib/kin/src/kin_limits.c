@@ -3,6 +3,8 @@
  */
 #include "kin.h"
 
+#include "ciqr_fcmp.h"
+
 #include <math.h>
 #include <stddef.h>
 
@@ -53,19 +55,21 @@ uint16_t kin_clamp_deg(const kin_limits_t *lim, float q_deg[CIQR_NUM_JOINTS])
     if (lim == NULL || q_deg == NULL) {
         return 0u;
     }
+    /* Every tick, every joint: the compares through ciqr_fcmp.h (a limit is
+     * never NaN: kin_limits_check), no soft-float call each on the M3. */
     uint16_t clamped = 0u;
     for (int i = 0; i < CIQR_NUM_JOINTS; ++i) {
         const float lo = lim->min_deg[i];
         const float hi = lim->max_deg[i];
         float v = q_deg[i];
-        if (isnan(v)) {
+        if (ciqr_f32_is_nan(v)) {
             v = 0.0f; /* the servo centre, then into the limits like any other value */
             clamped |= (uint16_t)(1u << i);
         }
-        if (v < lo) {
+        if (ciqr_f32_lt(v, lo)) {
             v = lo;
             clamped |= (uint16_t)(1u << i);
-        } else if (v > hi) {
+        } else if (ciqr_f32_gt(v, hi)) {
             v = hi;
             clamped |= (uint16_t)(1u << i);
         }

@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "link.h"
+#include "ciqr_fcmp.h"
 #include "ciqr_le.h"
 
 #define OK CIQR_OK
@@ -463,22 +464,20 @@ ciqr_err_t link_event_decode(const uint8_t *p, size_t len, link_event_t *m)
 
 int16_t link_cdeg_from_deg(float deg)
 {
-    /* The compares on integer keys (ciqr_f32_order): the same decisions as
-     * the float compares, without a soft-float call each on the Cortex-M3
-     * (24 of these per telemetry frame). */
+    /* The compares through ciqr_fcmp.h: no soft-float call each on the
+     * Cortex-M3 (24 of these per telemetry frame). */
     if (ciqr_f32_is_nan(deg)) {
         return LINK_CDEG_INVALID;
     }
     const float c = deg * 100.0f;
-    const int32_t key = ciqr_f32_order(c);
-    if (key >= ciqr_f32_order(32766.5f)) {
+    if (ciqr_f32_ge(c, 32766.5f)) {
         return INT16_MAX;
     }
-    if (key <= ciqr_f32_order(-32766.5f)) {
+    if (ciqr_f32_le(c, -32766.5f)) {
         return (int16_t)-INT16_MAX;
     }
     /* Truncation of c +- 0.5 rounds half away from zero; c is in int16 range here. */
-    return (int16_t)(key >= 0 ? c + 0.5f : c - 0.5f);
+    return (int16_t)(ciqr_f32_ge(c, 0.0f) ? c + 0.5f : c - 0.5f);
 }
 
 float link_deg_from_cdeg(int16_t cdeg)
