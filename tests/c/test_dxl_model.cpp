@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <string>
@@ -162,6 +163,22 @@ TEST(DxlModel, DegreesToTicksOfABatchIsEachAngleAlone)
     dxl_degs_to_ticks(nullptr, &one, &t, 1u);
     EXPECT_EQ(t, 0);
     dxl_degs_to_ticks(&dxl_model_xl320, nullptr, nullptr, 0u); // nothing to do, nothing touched
+}
+
+// ctrl's per-servo reading takes the XL-320's degrees a tick as a product
+// (ctrl_servo.c, check_answer): bit for bit dxl_ticks_to_deg's quotient, for
+// every value Present Position's two bytes can hold.
+TEST(DxlModel, Xl320DegreesATickTimesTheOffsetIsTicksToDegreesForEveryReading)
+{
+    ASSERT_EQ(dxl_model_xl320.position_center_ticks, 512);
+    for (int32_t t = 0; t <= 0xFFFF; t++) {
+        const float product = static_cast<float>(t - 512) * DXL_XL320_DEG_PER_TICK;
+        const float quotient = dxl_ticks_to_deg(&dxl_model_xl320, t);
+        uint32_t a, b;
+        std::memcpy(&a, &product, sizeof a);
+        std::memcpy(&b, &quotient, sizeof b);
+        ASSERT_EQ(a, b) << t;
+    }
 }
 
 TEST(DxlModel, TicksToDegreesIsTheInverseAndDoesNotClamp)

@@ -422,8 +422,10 @@ static void check_answer(ctrl_t *c, unsigned j, const uint8_t *d, uint8_t error_
     int32_t ticks = (int32_t)ciqr_le_get_u16(d); /* Present Position: 2 bytes, unsigned */
     /* dxl_ticks_to_deg(k_model, ticks) without the call per servo: the same
      * value, since (float)ticks - (float)centre is exact (both integers below
-     * 2^24) and so equals (float)(ticks - centre), a subtraction in integers. */
-    const float present = (float)(ticks - k_model->position_center_ticks) / k_model->ticks_per_deg;
+     * 2^24) and so equals (float)(ticks - centre), a subtraction in integers,
+     * and the quotient by ticks_per_deg equals the product by the exact
+     * DXL_XL320_DEG_PER_TICK for every 16-bit reading (dxl.h). */
+    const float present = (float)(ticks - k_model->position_center_ticks) * DXL_XL320_DEG_PER_TICK;
     c->sv.present_deg[j] = present;
     c->sv.present_mask |= bit;
     c->sv.seen_mask |= bit;

@@ -543,6 +543,13 @@ typedef struct {
 #define DXL_MODEL_NUMBER_XM430_W350 1020u
 
 extern const dxl_model_t dxl_model_xl320;
+/**
+ * The XL-320's degrees a tick, 300/1024 = 75/256, exact in binary: for every
+ * 16-bit reading t, (float)(t - 512) * DXL_XL320_DEG_PER_TICK is the same
+ * float as dxl_ticks_to_deg(&dxl_model_xl320, t)'s quotient (the tests check
+ * all 65,536), and a multiply costs far less than a divide in soft float.
+ */
+#define DXL_XL320_DEG_PER_TICK (300.0f / 1024.0f)
 extern const dxl_model_t dxl_model_xl430_w250;
 extern const dxl_model_t dxl_model_xm430_w350;
 
