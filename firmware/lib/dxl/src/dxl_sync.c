@@ -164,7 +164,10 @@ static bool has_stuffing_pattern(const uint8_t *r, size_t n)
  * noise, a servo out of turn, an error answer of another length, a cut
  * packet), which dxl_parser_feed() then sees as before.
  */
-static size_t take_expected(dxl_sync_read_t *sr, dxl_parser_t *p, const uint8_t *d, size_t n)
+/* Not inlined into dxl_sync_read_feed: on its own the per-answer loop keeps
+ * its state in registers (inlined, the parser's fallback around it made the
+ * compiler spill it to the stack on every answer). */
+__attribute__((noinline)) static size_t take_expected(dxl_sync_read_t *sr, dxl_parser_t *p, const uint8_t *d, size_t n)
 {
     const size_t length = 2u + (size_t)sr->length + DXL_CRC_SIZE; /* INST, ERR, the data, the CRC */
     const size_t need = DXL_HEADER_SIZE + length;
