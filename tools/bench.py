@@ -102,7 +102,7 @@ def tick_instructions(binary: Path, telemetry: str) -> tuple[float, int]:
         if "ok trotting" not in result.stdout:
             raise SystemExit(f"bench: the tick bench did not trot: {result.stdout}")
         ticks = int(re.search(r"^counts ctrl_tick \d+ (\d+)$", result.stdout, re.MULTILINE).group(1))
-        rate = re.search(r"^counts ctrl_rate_hz (\d+) 0$", result.stdout, re.MULTILINE)
+        rate = re.search(r"^ctrl_rate_hz (\d+)$", result.stdout, re.MULTILINE)
         annotated = run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out_file)]).stdout
     total = inclusive(annotated, "bench_measured_poll")
     emulator = inclusive(annotated, "xlb_port_bus_fn")

@@ -69,8 +69,8 @@ def main() -> int:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps({"m3_ctrl_tick": tick["ctrl_tick"], "m3_ctrl_tick_max": tick["ctrl_tick_max"]}))
-    # The tree's ctrl.rate_hz default, as the tick bench prints it ("counts ctrl_rate_hz N 0").
-    rate_hz = next((int(line.split()[2]) for line in tick_lines if line.startswith("counts ctrl_rate_hz ")), 50)
+    # The tree's ctrl.rate_hz default, as the tick bench prints it ("ctrl_rate_hz N").
+    rate_hz = next((int(line.split()[1]) for line in tick_lines if line.startswith("ctrl_rate_hz ")), 50)
     period_cycles = M3_HZ / rate_hz
     load = (tick["ctrl_tick"] + ahrs["m3"] * IMU_RATE_HZ / rate_hz) / period_cycles
     print(f"OpenCM9.04 budget at ctrl.rate_hz {rate_hz}: {period_cycles:.0f} cycles a {1000 / rate_hz:.1f} ms tick "

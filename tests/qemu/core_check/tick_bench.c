@@ -20,7 +20,7 @@
  * HZ": the host asks for telemetry at HZ first; without it the firmware's
  * default (telem.rate_hz) runs. HZ "off" switches telemetry off, "tick" asks
  * for it at the control rate (a frame every tick), whatever the tree's
- * ctrl.rate_hz; the program prints that rate ("counts ctrl_rate_hz N 0").
+ * ctrl.rate_hz; the program prints that rate ("ctrl_rate_hz N").
  */
 #include <math.h>
 #include <stdint.h>
@@ -186,6 +186,24 @@ static uint32_t ctrl_rate_hz(void)
     return hz;
 }
 
+/* "ctrl_rate_hz N": the tree's control rate, for tools/bench.py and bench_cores.py (not a "counts" line). */
+static void out_rate_line(uint32_t hz)
+{
+    char line[32] = "ctrl_rate_hz ";
+    char digits[11];
+    size_t n = 0u, at = strlen(line);
+    do {
+        digits[n++] = (char)('0' + hz % 10u);
+        hz /= 10u;
+    } while (hz != 0u && n < sizeof digits);
+    while (n > 0u) {
+        line[at++] = digits[--n];
+    }
+    line[at++] = '\n';
+    line[at] = '\0';
+    out_str(line);
+}
+
 static int bench_run(int32_t telemetry)
 {
     const xlb_model_t model = {0.39, 114.0 * 2.0 * 3.14159265358979 / 60.0, 300.0 / 1024.0, 0.1, 512, 74, 32, 29};
@@ -229,7 +247,7 @@ static int bench_run(int32_t telemetry)
     }
     out_str(s_ctrl.armed && s_ctrl.mode == LINK_MODE_TROT && s_ctrl.sv.fault_mask == 0u ? "ok trotting\n"
                                                                                       : "FAIL not trotting\n");
-    out_u32_line("ctrl_rate_hz", rate_hz, 0u); /* no calls: not a count (qemu_core.instructions_per_call) */
+    out_rate_line(rate_hz);
     out_u32_line("ctrl_tick", total, ticks);
     out_u32_line("ctrl_tick_max", worst, 1u);
     out_str("done ok\n");
