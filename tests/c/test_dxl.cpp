@@ -417,6 +417,76 @@ TEST(DxlEncode, SyncWriteValuesRefusesValuesThatWouldWrap)
     EXPECT_EQ(dxl_encode_sync_write_values(buf, sizeof buf, 30, 2, ids, nullptr, 2).err, CIQR_ERR_ARG);
 }
 
+// The tick's goal write from a layout made once (ctrl_servo.c, write_goals):
+// head then fill, tick after tick in the same buffer, gives byte for byte
+// what dxl_encode_sync_write_values builds, for 1-, 2- and 4-byte values and
+// lists of one to twelve servos; values that need stuffing (FF FF FD inside a
+// 4-byte value) say FORMAT, values that do not fit say RANGE, as the one-shot
+// encoder refuses them; bad arguments say ARG.
+TEST(DxlEncode, SyncWriteHeadAndFillIsSyncWriteValuesTickAfterTick)
+{
+    uint32_t seed = 4242u;
+    auto next = [&seed]() {
+        seed = seed * 1103515245u + 12345u;
+        return seed >> 8;
+    };
+    size_t stuffed = 0, sealed = 0;
+    for (uint8_t size : {uint8_t{1}, uint8_t{2}, uint8_t{4}}) {
+        for (size_t n = 1; n <= 12; n++) {
+            uint8_t ids[12];
+            for (size_t i = 0; i < n; i++) {
+                ids[i] = static_cast<uint8_t>(i * 17u + 1u + (n % 3u));
+            }
+            uint8_t tpl[DXL_SYNC_WRITE_SIZE_MAX(12, 4)];
+            const dxl_encoded_t h = dxl_encode_sync_write_head(tpl, sizeof tpl, 30, size, ids, n);
+            ASSERT_EQ(h.err, CIQR_OK);
+            for (int tick = 0; tick < 300; tick++) {
+                int32_t values[12];
+                for (size_t i = 0; i < n; i++) {
+                    const uint32_t r = next();
+                    if (size == 1) {
+                        values[i] = static_cast<int32_t>(r % 256u);
+                    } else if (size == 2) {
+                        values[i] = r % 7u == 0u ? 0xFFFF : static_cast<int32_t>(r % 1024u);
+                    } else {
+                        values[i] = r % 5u == 0u ? static_cast<int32_t>(0x00FDFFFFu) : static_cast<int32_t>(r);
+                    }
+                }
+                uint8_t ref[DXL_SYNC_WRITE_SIZE_MAX(12, 4)];
+                const dxl_encoded_t want = dxl_encode_sync_write_values(ref, sizeof ref, 30, size, ids, values, n);
+                ASSERT_EQ(want.err, CIQR_OK);
+                const dxl_encoded_t got = dxl_encode_sync_write_fill(tpl, h.len, size, values, n);
+                if (want.len != h.len) { // the one-shot encoder had to stuff
+                    ASSERT_EQ(got.err, CIQR_ERR_FORMAT) << int(size) << " " << n << " " << tick;
+                    stuffed++;
+                    continue;
+                }
+                ASSERT_EQ(got.err, CIQR_OK) << int(size) << " " << n << " " << tick;
+                ASSERT_EQ(Bytes(tpl, tpl + got.len), Bytes(ref, ref + want.len)) << int(size) << " " << n;
+                sealed++;
+            }
+        }
+    }
+    EXPECT_GT(stuffed, 50u);
+    EXPECT_GT(sealed, 5000u);
+    uint8_t tpl[64];
+    const uint8_t ids[2] = {1, 2};
+    const int32_t fits[2] = {1, 2};
+    const int32_t wraps[2] = {512, 65536};
+    const dxl_encoded_t h = dxl_encode_sync_write_head(tpl, sizeof tpl, 30, 2, ids, 2);
+    ASSERT_EQ(h.err, CIQR_OK);
+    EXPECT_EQ(dxl_encode_sync_write_fill(tpl, h.len, 2, wraps, 2).err, CIQR_ERR_RANGE);
+    EXPECT_EQ(dxl_encode_sync_write_fill(tpl, h.len, 2, fits, 1).err, CIQR_ERR_ARG); // not the head's length
+    EXPECT_EQ(dxl_encode_sync_write_fill(tpl, h.len, 3, fits, 2).err, CIQR_ERR_ARG);
+    EXPECT_EQ(dxl_encode_sync_write_fill(nullptr, h.len, 2, fits, 2).err, CIQR_ERR_ARG);
+    EXPECT_EQ(dxl_encode_sync_write_fill(tpl, h.len, 2, nullptr, 2).err, CIQR_ERR_ARG);
+    EXPECT_EQ(dxl_encode_sync_write_head(tpl, h.len - 1, 30, 2, ids, 2).err, CIQR_ERR_NO_SPACE);
+    const uint8_t dup[2] = {3, 3};
+    EXPECT_EQ(dxl_encode_sync_write_head(tpl, sizeof tpl, 30, 2, dup, 2).err, CIQR_ERR_ARG);
+    EXPECT_EQ(dxl_encode_sync_write_head(tpl, sizeof tpl, 30, 3, ids, 2).err, CIQR_ERR_ARG);
+    EXPECT_EQ(dxl_encode_sync_write_fill(tpl, h.len, 2, fits, 2).err, CIQR_OK); // the layout survived the refusals
+}
+
 TEST(DxlEncode, ReportsRangeWhenThePacketExceedsTheLengthField)
 {
     static uint8_t big[70000];

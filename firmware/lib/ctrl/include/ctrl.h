@@ -408,6 +408,11 @@ typedef struct {
     /* Intermittent detection: 1 bits are the polls of the last 16 it missed as the suspect. */
     uint16_t miss_history[CIQR_NUM_JOINTS];
     uint8_t poll_first; /**< joint the next sync read's ID list starts at (it rotates) */
+    /* The tick's goal write, laid out once for goal_pkt_mask (dxl_encode_sync_write_head),
+     * then only its values and CRC each tick (dxl_encode_sync_write_fill). */
+    uint16_t goal_pkt_mask; /**< the servos goal_pkt is laid out for (0: none yet) */
+    uint8_t goal_pkt_len;
+    uint8_t goal_pkt[DXL_HEADER_SIZE + 5u + CIQR_NUM_JOINTS * 3u + DXL_CRC_SIZE];
 } ctrl_servos_t;
 
 /** SLMIC / MUD fin state. */

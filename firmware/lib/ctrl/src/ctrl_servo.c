@@ -67,6 +67,46 @@ static void sync_write(ctrl_t *c, dxl_item_id_t what, uint16_t mask, const int32
 }
 
 /*
+ * The tick's goals (@p ticks per joint) to the servos in @p mask: the
+ * packet sync_write() would send, from the layout kept for this mask (laid
+ * out again when the mask changes), with only the values and the CRC
+ * written. A packet that would need stuffing or a goal that does not fit
+ * goes through sync_write(), as before.
+ */
+static void write_goals(ctrl_t *c, uint16_t mask, const int32_t *ticks)
+{
+    const dxl_item_t *it = item(DXL_ITEM_GOAL_POSITION);
+    int32_t values[CIQR_NUM_JOINTS];
+    size_t n = 0u;
+    for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
+        if ((mask & (1u << j)) != 0u) {
+            values[n++] = ticks[j];
+        }
+    }
+    if (c->sv.goal_pkt_mask != mask) {
+        uint8_t ids[CIQR_NUM_JOINTS];
+        size_t k = 0u;
+        for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
+            if ((mask & (1u << j)) != 0u) {
+                ids[k++] = servo_id(j);
+            }
+        }
+        dxl_encoded_t h = dxl_encode_sync_write_head(c->sv.goal_pkt, sizeof c->sv.goal_pkt, it->address, it->size,
+                                                     ids, n);
+        c->sv.goal_pkt_mask = h.err == CIQR_OK ? mask : 0u;
+        c->sv.goal_pkt_len = (uint8_t)h.len;
+    }
+    dxl_encoded_t e = c->sv.goal_pkt_mask == mask
+                          ? dxl_encode_sync_write_fill(c->sv.goal_pkt, c->sv.goal_pkt_len, it->size, values, n)
+                          : (dxl_encoded_t){0u, CIQR_ERR_ARG};
+    if (e.err == CIQR_OK) {
+        hal_bus_write(c->sv.goal_pkt, e.len);
+    } else {
+        sync_write(c, DXL_ITEM_GOAL_POSITION, mask, ticks, 0);
+    }
+}
+
+/*
  * Send the packet in tx_buf and wait for the status of @p id carrying
  * @p n_params parameters. CIQR_OK with *pkt (valid until the next parser
  * call), CIQR_ERR_TIMEOUT when it does not come.
@@ -554,7 +594,7 @@ void ctrl_servo_io(ctrl_t *c, uint32_t now_us)
     if (c->armed && drive != 0u) {
         int32_t ticks[CIQR_NUM_JOINTS];
         dxl_degs_to_ticks(k_model, c->sv.cmd_deg, ticks, CIQR_NUM_JOINTS);
-        sync_write(c, DXL_ITEM_GOAL_POSITION, drive, ticks, 0);
+        write_goals(c, drive, ticks);
         c->sv.goal_mask = drive;
     }
     poll(c, drive, now_us);

@@ -221,6 +221,25 @@ dxl_encoded_t dxl_encode_sync_write(uint8_t *dst, size_t dst_cap, uint16_t addre
 dxl_encoded_t dxl_encode_sync_write_values(uint8_t *dst, size_t dst_cap, uint16_t address, uint8_t size,
                                            const uint8_t *ids, const int32_t *values, size_t n_ids);
 
+/**
+ * The per-tick goal write in two steps, for a list of servos that stays put
+ * from tick to tick. dxl_encode_sync_write_head() lays out, once, what
+ * dxl_encode_sync_write_values() builds for these arguments with every value
+ * 0 (its errors; .len the packet's length, no stuffing in it). Then each tick
+ * dxl_encode_sync_write_fill() stores @p values (@p n of @p size bytes, as
+ * given to the head) into that layout and seals it: @p dst then holds, byte
+ * for byte, what dxl_encode_sync_write_values() gives for the same values,
+ * without laying out the header and the IDs again. @p dst must hold what the
+ * head (or the last fill) left there, @p len the head's length.
+ * CIQR_ERR_RANGE as dxl_encode_sync_write_values(); CIQR_ERR_FORMAT when these
+ * values need byte stuffing (rare: build the packet with
+ * dxl_encode_sync_write_values() instead); CIQR_ERR_ARG for NULL pointers, a
+ * bad @p size or a @p len that is not the head's for @p n and @p size.
+ */
+dxl_encoded_t dxl_encode_sync_write_head(uint8_t *dst, size_t dst_cap, uint16_t address, uint8_t size,
+                                         const uint8_t *ids, size_t n_ids);
+dxl_encoded_t dxl_encode_sync_write_fill(uint8_t *dst, size_t len, uint8_t size, const int32_t *values, size_t n);
+
 /** One servo's part of a bulk read. */
 typedef struct {
     uint8_t id;

@@ -403,6 +403,62 @@ dxl_encoded_t dxl_encode_sync_write_values(uint8_t *dst, size_t dst_cap, uint16_
     return result(plain, CIQR_OK);
 }
 
+/* Store @p n values of @p size bytes after their IDs at dst + 12 (the layout of a sync write). */
+static void put_values(uint8_t *dst, uint8_t size, const int32_t *values, size_t n)
+{
+    uint8_t *o = dst + 12;
+    for (size_t i = 0; i < n; i++) {
+        const uint32_t v = (uint32_t)values[i];
+        o++; /* the ID */
+        *o++ = (uint8_t)(v & 0xFFu);
+        if (size >= 2u) {
+            *o++ = (uint8_t)((v >> 8) & 0xFFu);
+            if (size == 4u) {
+                *o++ = (uint8_t)((v >> 16) & 0xFFu);
+                *o++ = (uint8_t)(v >> 24);
+            }
+        }
+    }
+}
+
+dxl_encoded_t dxl_encode_sync_write_head(uint8_t *dst, size_t dst_cap, uint16_t address, uint8_t size,
+                                         const uint8_t *ids, size_t n_ids)
+{
+    if (dst == NULL || (size != 1u && size != 2u && size != 4u) || !range_ok(address, size) || !ids_ok(ids, n_ids)) {
+        return result(0, CIQR_ERR_ARG);
+    }
+    const size_t length = 5u + n_ids * (1u + (size_t)size) + DXL_CRC_SIZE;
+    const size_t plain = DXL_HEADER_SIZE + length;
+    if (dst_cap < plain) {
+        return result(0, CIQR_ERR_NO_SPACE);
+    }
+    /* Plain: with every value 0 nothing in INST..PARAM can read FF FF FD (an ID is at most 252). */
+    plain_sync_head(dst, length, (uint8_t)DXL_INST_SYNC_WRITE, address, size);
+    memset(dst + 12, 0, plain - 12u);
+    for (size_t i = 0; i < n_ids; i++) {
+        dst[12u + i * (1u + (size_t)size)] = ids[i];
+    }
+    return result(plain, CIQR_OK);
+}
+
+dxl_encoded_t dxl_encode_sync_write_fill(uint8_t *dst, size_t len, uint8_t size, const int32_t *values, size_t n)
+{
+    if (dst == NULL || values == NULL || n == 0u || n > (size_t)DXL_ID_MAX + 1u ||
+        (size != 1u && size != 2u && size != 4u) || len != DXL_HEADER_SIZE + 5u + n * (1u + (size_t)size) + DXL_CRC_SIZE) {
+        return result(0, CIQR_ERR_ARG);
+    }
+    for (size_t i = 0; i < n; i++) {
+        if (!value_fits(values[i], size)) {
+            return result(0, CIQR_ERR_RANGE);
+        }
+    }
+    put_values(dst, size, values, n);
+    if (!seal_plain(dst, len)) {
+        return result(0, CIQR_ERR_FORMAT);
+    }
+    return result(len, CIQR_OK);
+}
+
 dxl_encoded_t dxl_encode_bulk_read(uint8_t *dst, size_t dst_cap, const dxl_bulk_read_entry_t *entries,
                                    size_t n_entries)
 {
