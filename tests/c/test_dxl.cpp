@@ -172,11 +172,12 @@ TEST(DxlCrc, TableAgreesWithBitwisePolynomialOnEveryByteValue)
     }
 }
 
-// dxl_crc_run takes four bytes a step (slicing-by-4, four tables), then a
-// tail of two and of one: every byte value at every place of a step, over a
-// running CRC that is not zero, and every length up to five steps, from a
-// seeded generator, against the bitwise model.
-TEST(DxlCrc, FourBytesAStepAgreesWithBitwiseAtEveryPlaceAndLength)
+// dxl_crc_run takes several bytes a step (slicing, one table per place),
+// then a tail: every byte value at every place of a step of up to eight
+// bytes, over a running CRC that is not zero, and every length up to 22,
+// continued from every split point, from a seeded generator, against the
+// bitwise model.
+TEST(DxlCrc, SlicedStepsAgreeWithBitwiseAtEveryPlaceAndLength)
 {
     for (int a = 0; a < 256; a++) {
         for (size_t place = 0; place < 8; place++) {

@@ -8,11 +8,9 @@
 #include "dxl.h"
 
 /* CRC-16 tables of polynomial 0x8005 (dxl_crc.c): one byte, and one byte
- * followed by one, two and three zero bytes (slicing-by-2 and -4). */
+ * followed by a zero byte (slicing-by-2). */
 extern const uint16_t dxl_crc_table[256];
 extern const uint16_t dxl_crc_table2[256];
-extern const uint16_t dxl_crc_table3[256];
-extern const uint16_t dxl_crc_table4[256];
 
 /* One byte of the e-manual's update_crc. The accumulator is 32 bits wide so no
  * masking is needed per byte: bits above 15 never shift back down into the
@@ -22,7 +20,7 @@ static inline uint32_t dxl_crc_step(uint32_t crc, uint8_t byte)
     return (crc << 8) ^ dxl_crc_table[((crc >> 8) ^ byte) & 0xFFu];
 }
 
-/* @p n bytes of @p d into @p crc, four a step (slicing-by-4, dxl_crc.c).
+/* @p n bytes of @p d into @p crc, two a step (slicing-by-2, dxl_crc.c).
  * Returns the CRC in the low 16 bits (upper bits may be set, as
  * dxl_crc_step's); one function for every loop, to keep the flash small. */
 uint32_t dxl_crc_run(uint32_t crc, const uint8_t *d, size_t n);
