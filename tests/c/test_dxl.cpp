@@ -485,7 +485,12 @@ TEST(DxlEncode, SyncWriteHeadAndFillIsSyncWriteValuesTickAfterTick)
     const uint8_t dup[2] = {3, 3};
     EXPECT_EQ(dxl_encode_sync_write_head(tpl, sizeof tpl, 30, 2, dup, 2).err, CIQR_ERR_ARG);
     EXPECT_EQ(dxl_encode_sync_write_head(tpl, sizeof tpl, 30, 3, ids, 2).err, CIQR_ERR_ARG);
-    EXPECT_EQ(dxl_encode_sync_write_fill(tpl, h.len, 2, fits, 2).err, CIQR_OK); // the layout survived the refusals
+    // The layout survived the refusals (the RANGE fill had stored its first value): the same bytes as one-shot.
+    ASSERT_EQ(dxl_encode_sync_write_fill(tpl, h.len, 2, fits, 2).err, CIQR_OK);
+    uint8_t ref[64];
+    const dxl_encoded_t want = dxl_encode_sync_write_values(ref, sizeof ref, 30, 2, ids, fits, 2);
+    ASSERT_EQ(want.err, CIQR_OK);
+    EXPECT_EQ(Bytes(tpl, tpl + h.len), Bytes(ref, ref + want.len));
 }
 
 TEST(DxlEncode, ReportsRangeWhenThePacketExceedsTheLengthField)

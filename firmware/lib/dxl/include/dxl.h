@@ -230,7 +230,8 @@ dxl_encoded_t dxl_encode_sync_write_values(uint8_t *dst, size_t dst_cap, uint16_
  * given to the head) into that layout and seals it: @p dst then holds, byte
  * for byte, what dxl_encode_sync_write_values() gives for the same values,
  * without laying out the header and the IDs again. @p dst must hold what the
- * head (or the last fill) left there, @p len the head's length.
+ * head (or the last fill, whatever it returned) left there, @p len the head's
+ * length; after an error it holds no packet, but its layout stays.
  * CIQR_ERR_RANGE as dxl_encode_sync_write_values(); CIQR_ERR_FORMAT when these
  * values need byte stuffing (rare: build the packet with
  * dxl_encode_sync_write_values() instead); CIQR_ERR_ARG for NULL pointers, a

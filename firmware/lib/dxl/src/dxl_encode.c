@@ -403,24 +403,6 @@ dxl_encoded_t dxl_encode_sync_write_values(uint8_t *dst, size_t dst_cap, uint16_
     return result(plain, CIQR_OK);
 }
 
-/* Store @p n values of @p size bytes after their IDs at dst + 12 (the layout of a sync write). */
-static void put_values(uint8_t *dst, uint8_t size, const int32_t *values, size_t n)
-{
-    uint8_t *o = dst + 12;
-    for (size_t i = 0; i < n; i++) {
-        const uint32_t v = (uint32_t)values[i];
-        o++; /* the ID */
-        *o++ = (uint8_t)(v & 0xFFu);
-        if (size >= 2u) {
-            *o++ = (uint8_t)((v >> 8) & 0xFFu);
-            if (size == 4u) {
-                *o++ = (uint8_t)((v >> 16) & 0xFFu);
-                *o++ = (uint8_t)(v >> 24);
-            }
-        }
-    }
-}
-
 dxl_encoded_t dxl_encode_sync_write_head(uint8_t *dst, size_t dst_cap, uint16_t address, uint8_t size,
                                          const uint8_t *ids, size_t n_ids)
 {
@@ -447,12 +429,29 @@ dxl_encoded_t dxl_encode_sync_write_fill(uint8_t *dst, size_t len, uint8_t size,
         (size != 1u && size != 2u && size != 4u) || len != DXL_HEADER_SIZE + 5u + n * (1u + (size_t)size) + DXL_CRC_SIZE) {
         return result(0, CIQR_ERR_ARG);
     }
-    for (size_t i = 0; i < n; i++) {
-        if (!value_fits(values[i], size)) {
-            return result(0, CIQR_ERR_RANGE);
+    /* Checked and stored in one pass, a loop per size: a value that does not
+     * fit leaves a layout whose values the next fill overwrites (IDs intact). */
+    uint8_t *o = dst + 12;
+    if (size == 2u) {
+        for (size_t i = 0; i < n; i++, o += 3) {
+            const int32_t v = values[i];
+            if (v < -32768 || v > 65535) {
+                return result(0, CIQR_ERR_RANGE);
+            }
+            o[1] = (uint8_t)((uint32_t)v & 0xFFu);
+            o[2] = (uint8_t)(((uint32_t)v >> 8) & 0xFFu);
+        }
+    } else {
+        for (size_t i = 0; i < n; i++, o += 1u + size) {
+            const uint32_t v = (uint32_t)values[i];
+            if (!value_fits(values[i], size)) {
+                return result(0, CIQR_ERR_RANGE);
+            }
+            for (uint8_t b = 0; b < size; b++) {
+                o[1u + b] = (uint8_t)((v >> (8u * b)) & 0xFFu);
+            }
         }
     }
-    put_values(dst, size, values, n);
     if (!seal_plain(dst, len)) {
         return result(0, CIQR_ERR_FORMAT);
     }
