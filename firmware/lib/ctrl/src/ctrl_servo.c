@@ -67,6 +67,46 @@ static void sync_write(ctrl_t *c, dxl_item_id_t what, uint16_t mask, const int32
 }
 
 /*
+ * The tick's goals (@p ticks per joint) to the servos in @p mask: the
+ * packet sync_write() would send, from the layout kept for this mask (laid
+ * out again when the mask changes), with only the values and the CRC
+ * written. A packet that would need stuffing or a goal that does not fit
+ * goes through sync_write(), as before.
+ */
+static void write_goals(ctrl_t *c, uint16_t mask, const int32_t *ticks)
+{
+    const dxl_item_t *it = item(DXL_ITEM_GOAL_POSITION);
+    int32_t values[CIQR_NUM_JOINTS];
+    size_t n = 0u;
+    for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
+        if ((mask & (1u << j)) != 0u) {
+            values[n++] = ticks[j];
+        }
+    }
+    if (c->sv.goal_pkt_mask != mask) {
+        uint8_t ids[CIQR_NUM_JOINTS];
+        size_t k = 0u;
+        for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
+            if ((mask & (1u << j)) != 0u) {
+                ids[k++] = servo_id(j);
+            }
+        }
+        dxl_encoded_t h = dxl_encode_sync_write_head(c->sv.goal_pkt, sizeof c->sv.goal_pkt, it->address, it->size,
+                                                     ids, n);
+        c->sv.goal_pkt_mask = h.err == CIQR_OK ? mask : 0u;
+        c->sv.goal_pkt_len = (uint8_t)h.len;
+    }
+    dxl_encoded_t e = c->sv.goal_pkt_mask == mask
+                          ? dxl_encode_sync_write_fill(c->sv.goal_pkt, c->sv.goal_pkt_len, it->size, values, n)
+                          : (dxl_encoded_t){0u, CIQR_ERR_ARG};
+    if (e.err == CIQR_OK) {
+        hal_bus_write(c->sv.goal_pkt, e.len);
+    } else {
+        sync_write(c, DXL_ITEM_GOAL_POSITION, mask, ticks, 0);
+    }
+}
+
+/*
  * Send the packet in tx_buf and wait for the status of @p id carrying
  * @p n_params parameters. CIQR_OK with *pkt (valid until the next parser
  * call), CIQR_ERR_TIMEOUT when it does not come.
@@ -266,9 +306,7 @@ ciqr_err_t ctrl_arm(ctrl_t *c)
         }
     }
     (void)kin_clamp_deg(&kin_limits_default, c->sv.cmd_deg);
-    for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
-        ticks[j] = dxl_deg_to_ticks(k_model, c->sv.cmd_deg[j]);
-    }
+    dxl_degs_to_ticks(k_model, c->sv.cmd_deg, ticks, CIQR_NUM_JOINTS);
     sync_write(c, DXL_ITEM_GOAL_POSITION, arm, ticks, 0);
     sync_write(c, DXL_ITEM_TORQUE_ENABLE, arm, NULL, 1);
     c->armed = true;
@@ -351,30 +389,19 @@ static bool sync_read(ctrl_t *c)
  * dxl_item_decode() gives for k_model's items, without the item lookup per servo. */
 static uint32_t b10_magnitude(const uint8_t *le) { return ciqr_le_get_u16(le) & 0x3FFu; }
 
-/* |Present Speed| and |Present Load| (% of the maximum) of a servo's block @p d. */
-static void speed_load(const uint8_t *d, int32_t *speed, uint32_t *load_pct)
-{
-    *speed = (int32_t)b10_magnitude(d + OFF_SPEED);
-    *load_pct = b10_magnitude(d + OFF_LOAD) * 100u / 1023u;
-}
-
 /*
  * The jam rule (ctrl.h) for joint @p j, armed and sent a goal, with its block
- * @p d: true when the goal has moved on for fault.jam_ms while the joint stayed
- * put, saying it stands still, without pushing hard.
+ * @p d, @p present and @p cmd its reading and goal, @p gap the distance between
+ * them, above fault.jam_deg: true when the goal has moved on for fault.jam_ms
+ * while the joint stayed put, saying it stands still, without pushing hard.
+ * (A joint within fault.jam_deg of its goal is healthy: check_motion clears
+ * its excursion without coming here, the usual case.)
  */
-static bool jammed(ctrl_t *c, unsigned j, const uint8_t *d, uint32_t now_us)
+static bool jammed(ctrl_t *c, unsigned j, const uint8_t *d, float present, float cmd, float gap, uint32_t now_us)
 {
-    int32_t speed;
-    uint32_t load_pct;
-    speed_load(d, &speed, &load_pct);
+    const int32_t speed = (int32_t)b10_magnitude(d + OFF_SPEED);
+    const uint32_t load_pct = b10_magnitude(d + OFF_LOAD) * 100u / 1023u; /* % of the maximum */
     uint16_t bit = (uint16_t)(1u << j);
-    float present = c->sv.present_deg[j], cmd = c->sv.cmd_deg[j];
-    float gap = fabsf(cmd - present);
-    if (gap <= CTRL_PF(c, CTRL_P_F_JAM_DEG)) {
-        c->sv.jam_mask &= (uint16_t)~bit; /* close to its goal: healthy */
-        return false;
-    }
     if (load_pct >= CTRL_PU(c, CTRL_P_F_JAM_LOAD) || speed >= CTRL_JAM_STILL_SPEED) {
         /* A stall at its torque limit (a leg under the body), or a reading
          * of a joint in motion: not a jam; the clock runs on. */
@@ -395,27 +422,36 @@ static bool jammed(ctrl_t *c, unsigned j, const uint8_t *d, uint32_t now_us)
            now_us - c->sv.jam_since_us[j] >= CTRL_PU(c, CTRL_P_F_JAM_MS) * 1000u;
 }
 
-/* The tracking and jam rules of a servo that answered with block @p d, while armed. */
-static void check_motion(ctrl_t *c, unsigned j, const uint8_t *d, uint32_t now_us)
+/* The tracking and jam rules of a servo that answered with block @p d and
+ * position @p present, while armed. */
+static void check_motion(ctrl_t *c, unsigned j, const uint8_t *d, float present, uint32_t now_us)
 {
-    uint8_t hw = d[OFF_HW_ERROR];
     uint16_t bit = (uint16_t)(1u << j);
     if (!c->armed || (c->sv.goal_mask & bit) == 0u) {
         c->sv.tracking_mask &= (uint16_t)~bit;
         c->sv.jam_mask &= (uint16_t)~bit;
         return;
     }
-    if (jammed(c, j, d, now_us)) {
-        fail(c, j, LINK_SERVO_FAULT_JAMMED, hw);
+    const float cmd = c->sv.cmd_deg[j];
+    const float gap = fabsf(cmd - present); /* == fabsf(present - cmd): IEEE subtraction is exact under negation */
+    /* gap is >= 0 or NaN, and the thresholds are finite and positive (their
+     * bounds): the bits of such floats, as unsigned integers, order as the
+     * floats compare, with NaN above everything (never within). The same
+     * decisions as gap <= threshold, without a soft-float call on the M3. */
+    const uint32_t gap_bits = ciqr_le_f32_bits(gap);
+    if (gap_bits <= ciqr_le_f32_bits(CTRL_PF(c, CTRL_P_F_JAM_DEG))) {
+        c->sv.jam_mask &= (uint16_t)~bit; /* close to its goal: healthy */
+    } else if (jammed(c, j, d, present, cmd, gap, now_us)) {
+        fail(c, j, LINK_SERVO_FAULT_JAMMED, d[OFF_HW_ERROR]);
         return;
     }
-    if (fabsf(c->sv.present_deg[j] - c->sv.cmd_deg[j]) <= CTRL_PF(c, CTRL_P_F_TRACK_DEG)) {
+    if (gap_bits <= ciqr_le_f32_bits(CTRL_PF(c, CTRL_P_F_TRACK_DEG))) {
         c->sv.tracking_mask &= (uint16_t)~bit;
     } else if ((c->sv.tracking_mask & bit) == 0u) {
         c->sv.tracking_mask |= bit;
         c->sv.track_since_us[j] = now_us;
     } else if (now_us - c->sv.track_since_us[j] >= CTRL_PU(c, CTRL_P_F_TRACK_MS) * 1000u) {
-        fail(c, j, LINK_SERVO_FAULT_TRACKING, hw);
+        fail(c, j, LINK_SERVO_FAULT_TRACKING, d[OFF_HW_ERROR]);
     }
 }
 
@@ -424,8 +460,13 @@ static void check_answer(ctrl_t *c, unsigned j, const uint8_t *d, uint8_t error_
 {
     uint16_t bit = (uint16_t)(1u << j);
     int32_t ticks = (int32_t)ciqr_le_get_u16(d); /* Present Position: 2 bytes, unsigned */
-    /* dxl_ticks_to_deg(k_model, ticks), the same float operations, without the call per servo. */
-    c->sv.present_deg[j] = ((float)ticks - (float)k_model->position_center_ticks) / k_model->ticks_per_deg;
+    /* dxl_ticks_to_deg(k_model, ticks) without the call per servo: the same
+     * value, since (float)ticks - (float)centre is exact (both integers below
+     * 2^24) and so equals (float)(ticks - centre), a subtraction in integers,
+     * and the quotient by ticks_per_deg equals the product by the exact
+     * DXL_XL320_DEG_PER_TICK for every 16-bit reading (dxl.h). */
+    const float present = (float)(ticks - k_model->position_center_ticks) * DXL_XL320_DEG_PER_TICK;
+    c->sv.present_deg[j] = present;
     c->sv.present_mask |= bit;
     c->sv.seen_mask |= bit;
     uint8_t hw = d[OFF_HW_ERROR];
@@ -437,7 +478,7 @@ static void check_answer(ctrl_t *c, unsigned j, const uint8_t *d, uint8_t error_
         fail(c, j, LINK_SERVO_FAULT_HARDWARE, (uint8_t)(hw | XL320_HW_OVERHEATING));
         return;
     }
-    check_motion(c, j, d, now_us);
+    check_motion(c, j, d, present, now_us);
 }
 
 /*
@@ -552,10 +593,8 @@ void ctrl_servo_io(ctrl_t *c, uint32_t now_us)
     c->sv.goal_mask = 0u;
     if (c->armed && drive != 0u) {
         int32_t ticks[CIQR_NUM_JOINTS];
-        for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
-            ticks[j] = dxl_deg_to_ticks(k_model, c->sv.cmd_deg[j]);
-        }
-        sync_write(c, DXL_ITEM_GOAL_POSITION, drive, ticks, 0);
+        dxl_degs_to_ticks(k_model, c->sv.cmd_deg, ticks, CIQR_NUM_JOINTS);
+        write_goals(c, drive, ticks);
         c->sv.goal_mask = drive;
     }
     poll(c, drive, now_us);

@@ -221,6 +221,26 @@ dxl_encoded_t dxl_encode_sync_write(uint8_t *dst, size_t dst_cap, uint16_t addre
 dxl_encoded_t dxl_encode_sync_write_values(uint8_t *dst, size_t dst_cap, uint16_t address, uint8_t size,
                                            const uint8_t *ids, const int32_t *values, size_t n_ids);
 
+/**
+ * The per-tick goal write in two steps, for a list of servos that stays put
+ * from tick to tick. dxl_encode_sync_write_head() lays out, once, what
+ * dxl_encode_sync_write_values() builds for these arguments with every value
+ * 0 (its errors; .len the packet's length, no stuffing in it). Then each tick
+ * dxl_encode_sync_write_fill() stores @p values (@p n of @p size bytes, as
+ * given to the head) into that layout and seals it: @p dst then holds, byte
+ * for byte, what dxl_encode_sync_write_values() gives for the same values,
+ * without laying out the header and the IDs again. @p dst must hold what the
+ * head (or the last fill, whatever it returned) left there, @p len the head's
+ * length; after an error it holds no packet, but its layout stays.
+ * CIQR_ERR_RANGE as dxl_encode_sync_write_values(); CIQR_ERR_FORMAT when these
+ * values need byte stuffing (rare: build the packet with
+ * dxl_encode_sync_write_values() instead); CIQR_ERR_ARG for NULL pointers, a
+ * bad @p size or a @p len that is not the head's for @p n and @p size.
+ */
+dxl_encoded_t dxl_encode_sync_write_head(uint8_t *dst, size_t dst_cap, uint16_t address, uint8_t size,
+                                         const uint8_t *ids, size_t n_ids);
+dxl_encoded_t dxl_encode_sync_write_fill(uint8_t *dst, size_t len, uint8_t size, const int32_t *values, size_t n);
+
 /** One servo's part of a bulk read. */
 typedef struct {
     uint8_t id;
@@ -543,6 +563,13 @@ typedef struct {
 #define DXL_MODEL_NUMBER_XM430_W350 1020u
 
 extern const dxl_model_t dxl_model_xl320;
+/**
+ * The XL-320's degrees a tick, 300/1024 = 75/256, exact in binary: for every
+ * 16-bit reading t, (float)(t - 512) * DXL_XL320_DEG_PER_TICK is the same
+ * float as dxl_ticks_to_deg(&dxl_model_xl320, t)'s quotient (the tests check
+ * all 65,536), and a multiply costs far less than a divide in soft float.
+ */
+#define DXL_XL320_DEG_PER_TICK (300.0f / 1024.0f)
 extern const dxl_model_t dxl_model_xl430_w250;
 extern const dxl_model_t dxl_model_xm430_w350;
 
@@ -558,6 +585,9 @@ const dxl_item_t *dxl_model_item(const dxl_model_t *m, dxl_item_id_t item);
  * NaN gives the centre tick; NULL @p m gives 0.
  */
 int32_t dxl_deg_to_ticks(const dxl_model_t *m, float deg);
+
+/** dxl_deg_to_ticks() of the @p n angles @p deg into @p ticks (the per-tick goals, in one call). */
+void dxl_degs_to_ticks(const dxl_model_t *m, const float *deg, int32_t *ticks, size_t n);
 
 /**
  * Ticks read from the servo to degrees from the centre. Not clamped: a

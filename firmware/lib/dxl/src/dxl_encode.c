@@ -403,6 +403,61 @@ dxl_encoded_t dxl_encode_sync_write_values(uint8_t *dst, size_t dst_cap, uint16_
     return result(plain, CIQR_OK);
 }
 
+dxl_encoded_t dxl_encode_sync_write_head(uint8_t *dst, size_t dst_cap, uint16_t address, uint8_t size,
+                                         const uint8_t *ids, size_t n_ids)
+{
+    if (dst == NULL || (size != 1u && size != 2u && size != 4u) || !range_ok(address, size) || !ids_ok(ids, n_ids)) {
+        return result(0, CIQR_ERR_ARG);
+    }
+    const size_t length = 5u + n_ids * (1u + (size_t)size) + DXL_CRC_SIZE;
+    const size_t plain = DXL_HEADER_SIZE + length;
+    if (dst_cap < plain) {
+        return result(0, CIQR_ERR_NO_SPACE);
+    }
+    /* Plain: with every value 0 nothing in INST..PARAM can read FF FF FD (an ID is at most 252). */
+    plain_sync_head(dst, length, (uint8_t)DXL_INST_SYNC_WRITE, address, size);
+    memset(dst + 12, 0, plain - 12u);
+    for (size_t i = 0; i < n_ids; i++) {
+        dst[12u + i * (1u + (size_t)size)] = ids[i];
+    }
+    return result(plain, CIQR_OK);
+}
+
+dxl_encoded_t dxl_encode_sync_write_fill(uint8_t *dst, size_t len, uint8_t size, const int32_t *values, size_t n)
+{
+    if (dst == NULL || values == NULL || n == 0u || n > (size_t)DXL_ID_MAX + 1u ||
+        (size != 1u && size != 2u && size != 4u) || len != DXL_HEADER_SIZE + 5u + n * (1u + (size_t)size) + DXL_CRC_SIZE) {
+        return result(0, CIQR_ERR_ARG);
+    }
+    /* Checked and stored in one pass, a loop per size: a value that does not
+     * fit leaves a layout whose values the next fill overwrites (IDs intact). */
+    uint8_t *o = dst + 12;
+    if (size == 2u) {
+        for (size_t i = 0; i < n; i++, o += 3) {
+            const int32_t v = values[i];
+            if (v < -32768 || v > 65535) {
+                return result(0, CIQR_ERR_RANGE);
+            }
+            o[1] = (uint8_t)((uint32_t)v & 0xFFu);
+            o[2] = (uint8_t)(((uint32_t)v >> 8) & 0xFFu);
+        }
+    } else {
+        for (size_t i = 0; i < n; i++, o += 1u + size) {
+            const uint32_t v = (uint32_t)values[i];
+            if (!value_fits(values[i], size)) {
+                return result(0, CIQR_ERR_RANGE);
+            }
+            for (uint8_t b = 0; b < size; b++) {
+                o[1u + b] = (uint8_t)((v >> (8u * b)) & 0xFFu);
+            }
+        }
+    }
+    if (!seal_plain(dst, len)) {
+        return result(0, CIQR_ERR_FORMAT);
+    }
+    return result(len, CIQR_OK);
+}
+
 dxl_encoded_t dxl_encode_bulk_read(uint8_t *dst, size_t dst_cap, const dxl_bulk_read_entry_t *entries,
                                    size_t n_entries)
 {
