@@ -417,6 +417,12 @@ def silence_case(program: str, on_silence: int, work: Path, timeout_ms: int = 50
         client.connect()
         client.param_set("link.on_silence", Value(ValueType.U8, on_silence))
         client.param_set("link.timeout_ms", Value(ValueType.U16, timeout_ms))
+        # What host silence does does not depend on the control rate. At 50 Hz
+        # a servo is failed after 8 missed polls in 160 ms, not 40: room for
+        # the Python servo emulator behind a real-time firmware on a loaded
+        # machine (at 200 Hz and load 10 one run's servos were not all
+        # answering after 5 s, and ARM was refused).
+        client.param_set("ctrl.rate_hz", Value(ValueType.U16, 50))
         for _ in range(100):  # the firmware has found its servos on the simulated bus
             if client.get_info().servo_responding == 0xFFF:
                 break
@@ -544,11 +550,25 @@ def write_report(out: Path, results: dict) -> None:
         md += ["## Host silence", "", "| link.on_silence | mode after | armed after | reaction ms | recovered |",
                "|---:|---|---|---:|---|"]
         for r in results["silence"]:
+            if "error" in r:
+                md.append(f"| {r['on_silence']} | did not run: {r['error']} | | | |")
+                continue
             md.append(f"| {r['on_silence']} | {r['mode_after']} | {r['armed_after']} | {r['reaction_ms']} | "
                       f"{r['recovered']} |")
         md.append("")
     md += [f"Result: {'all checks passed' if results['ok'] else 'FAILED: ' + ', '.join(results['failed'])}.", ""]
     (out / "report.md").write_text("\n".join(md))
+
+
+def _row_or_error(fn, key: dict, *args) -> dict:
+    """fn(*args), or a failed row saying what went wrong: one case that cannot
+    run (a process that did not answer) does not end the campaign."""
+    from ciqr_host.errors import CiqrError
+
+    try:
+        return fn(*args)
+    except (CiqrError, OSError, RuntimeError) as exc:
+        return {**key, "ok": False, "error": f"{type(exc).__name__}: {exc}"}
 
 
 def _in_workers(workers: int, fn, arg_tuples: list[tuple]) -> list[dict]:
@@ -651,7 +671,7 @@ def main() -> int:
             print("link: done", flush=True)
         _partial(args.out, results, t0)
         if "silence" in sections:
-            rows = [silence_case(args.firmware, k, work) for k in (0, 1, 2)]
+            rows = [_row_or_error(silence_case, {"on_silence": k}, args.firmware, k, work) for k in (0, 1, 2)]
             results["silence"] = rows
             failed += [f"silence {r['on_silence']}" for r in rows if not r["ok"]]
             print("silence: done", flush=True)
