@@ -22,7 +22,7 @@ Only real protocols cross the seams:
 
 Lockstep: one TIME_STEP per physics step (1/240 s by default). The firmware
 runs each of its tasks at its own due time inside the step, so the control
-ticks (50 Hz) and telemetry keep their exact schedule although a tick period
+ticks (200 Hz by default) and telemetry keep their exact schedule although a tick period
 is not a whole number of physics steps, and the servo commands of a step are
 on the bus before the physics integrates it; a goal reaches the joints at
 most one physics step after its tick, as on the robot (the XL-320's own
@@ -39,9 +39,10 @@ instead of decoding 240 ACKs a second; a refused frame is acknowledged
 anyway and raises FilError (ack_time_steps=True waits for the ACKs as an
 out-of-process simulator must).
 
-Next-event delivery: most physics steps hold no work of the firmware's
-own (it ticks at 50 Hz, physics runs at 240 Hz), and such a step's frames
-only hand it IMU samples and move its clock. So the in-process bridge
+Next-event delivery: a physics step may hold no work of the firmware's
+own (physics runs at 240 Hz; a 200 Hz firmware ticks in five steps of six,
+at 50 Hz in one of 4.8), and such a step's frames only hand it IMU samples
+and move its clock. So the in-process bridge
 queues each step's frames and delivers them, in one fil_exchange() call,
 at the first step whose TIME_STEP reaches the firmware's next due time
 (fil_next_due_us(): its next tick, telemetry frame or watchdog expiry) --
