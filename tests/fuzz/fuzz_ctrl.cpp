@@ -13,6 +13,11 @@
  * clock may not advance by more than LINK_TIME_STEP_MAX_US per frame the
  * bytes could hold (the TIME_STEP of regressions/ctrl/time_step_0x7fffffff ran
  * ~10^5 ticks in one call before the bound), checked exactly, not by a timer.
+ * An input also stops taking records once the firmware clock has run
+ * kInputBudgetUs: without that, inputs grown to dozens of 1 s TIME_STEPs ran
+ * ~10^4 ticks each and a long run managed ~230 executions a second. The one
+ * record that crosses the budget still runs whole, so a message that does
+ * unbounded work is still caught by the check above.
  */
 #include <cstring>
 #include <vector>
@@ -32,6 +37,9 @@ uint8_t g_dec_buf[LINK_FRAME_MAX_RAW_LEN];
 size_t g_pushed; /* link bytes fed to the firmware by this input */
 /* Fewest wire bytes of a frame: 7 raw, a COBS code byte, the delimiter. */
 constexpr size_t kMinFrameWire = 9u;
+/* Firmware time an input may spend before its remaining records are skipped:
+ * 50 ticks at the 200 Hz default, longer than any fault takes to detect. */
+constexpr uint32_t kInputBudgetUs = LINK_TIME_STEP_MAX_US / 4u;
 
 void push(const std::vector<uint8_t> &bytes)
 {
@@ -122,7 +130,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     boot_from_snapshot(fuzz_u8(&in) & 1u);
     g_pushed = 0u;
     const uint32_t t0_us = hal_time_us();
-    for (unsigned rec = 0; rec < 64u && fuzz_left(&in) > 0u; rec++) {
+    for (unsigned rec = 0; rec < 64u && fuzz_left(&in) > 0u && (uint32_t)(hal_time_us() - t0_us) < kInputBudgetUs;
+         rec++) {
         uint8_t kind = fuzz_u8(&in) % 4u;
         size_t n = 0;
         if (kind == 0u) {

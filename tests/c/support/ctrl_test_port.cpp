@@ -9,6 +9,7 @@
 // moves only by hal_time_advance(), otherwise by ctrl_test_set_time_us().
 #include "ctrl_test_port.hpp"
 
+#include <algorithm>
 #include <climits>
 #include <cstring>
 #include <deque>
@@ -67,25 +68,26 @@ uint16_t crc16(uint16_t crc, const uint8_t *d, size_t n)
     return crc;
 }
 
-std::vector<uint8_t> status_packet(uint8_t id, uint8_t error, const uint8_t *params, size_t n)
+/* The status packet into @p pkt (its old content dropped). The caller keeps
+ * one buffer: a 12-servo sync read makes 12 of these a tick, and the ctrl
+ * fuzz target spent a tenth of its time allocating the vectors this was. */
+void status_packet(std::vector<uint8_t> &pkt, uint8_t id, uint8_t error, const uint8_t *params, size_t n)
 {
-    std::vector<uint8_t> body = {kStatus, error};
-    body.insert(body.end(), params, params + n);
-    std::vector<uint8_t> stuffed;
-    for (uint8_t b : body) {
-        stuffed.push_back(b);
-        size_t k = stuffed.size();
-        if (k >= 3 && stuffed[k - 3] == 0xFF && stuffed[k - 2] == 0xFF && stuffed[k - 1] == 0xFD) {
-            stuffed.push_back(0xFD);
+    pkt.assign({0xFF, 0xFF, 0xFD, 0x00, id, 0u, 0u, kStatus, error});
+    for (size_t i = 0; i < n; i++) {
+        pkt.push_back(params[i]);
+        size_t k = pkt.size();
+        // Stuff the body only (it starts at the instruction byte, index 7).
+        if (k >= 7u + 3u && pkt[k - 3] == 0xFF && pkt[k - 2] == 0xFF && pkt[k - 1] == 0xFD) {
+            pkt.push_back(0xFD);
         }
     }
-    size_t len = stuffed.size() + 2;
-    std::vector<uint8_t> pkt = {0xFF, 0xFF, 0xFD, 0x00, id, (uint8_t)(len & 0xFF), (uint8_t)(len >> 8)};
-    pkt.insert(pkt.end(), stuffed.begin(), stuffed.end());
+    size_t len = pkt.size() - 7u + 2u;
+    pkt[5] = (uint8_t)(len & 0xFF);
+    pkt[6] = (uint8_t)(len >> 8);
     uint16_t crc = crc16(0, pkt.data(), pkt.size());
     pkt.push_back((uint8_t)(crc & 0xFF));
     pkt.push_back((uint8_t)(crc >> 8));
-    return pkt;
 }
 
 /* Parse the instruction packets of one write; bytes that are not one are counted. */
@@ -108,15 +110,17 @@ std::vector<ctrl_test_packet_t> parse_instructions(const uint8_t *d, size_t n, s
             continue;
         }
         ctrl_test_packet_t p{d[i + 4], d[i + 7], {}};
-        std::vector<uint8_t> body(d + i + 8, d + i + total - 2);
-        for (size_t k = 0; k < body.size(); k++) {
+        const uint8_t *body = d + i + 8;
+        const size_t body_len = total - 10;
+        p.params.reserve(body_len);
+        for (size_t k = 0; k < body_len; k++) {
             // Unstuff: FF FF FD FD -> FF FF FD.
             if (k >= 3 && body[k] == 0xFD && body[k - 1] == 0xFD && body[k - 2] == 0xFF && body[k - 3] == 0xFF) {
                 continue;
             }
             p.params.push_back(body[k]);
         }
-        out.push_back(p);
+        out.push_back(std::move(p));
         i += total;
     }
     return out;
@@ -166,7 +170,8 @@ void reply(ctrl_test_servo_t &s, unsigned id, uint8_t errnum, const uint8_t *par
         return;
     }
     uint8_t error = (uint8_t)(errnum | (s.hw_error != 0 ? kAlert : 0u));
-    std::vector<uint8_t> pkt = status_packet((uint8_t)id, error, params, n);
+    static std::vector<uint8_t> pkt;
+    status_packet(pkt, (uint8_t)id, error, params, n);
     if (s.garbled) {
         pkt.back() ^= 0x5Au; // noise on the wire: the CRC no longer matches
     }
@@ -437,19 +442,18 @@ void hal_bus_write(const uint8_t *data, size_t len)
     Port &P = port();
     P.bus_reply.clear(); // bytes from before the request are not its reply
     for (auto &pkt : parse_instructions(data, len, &P.bus_garbage)) {
-        P.bus_log.push_back(pkt);
         execute(pkt);
+        P.bus_log.push_back(std::move(pkt));
     }
 }
 
 size_t hal_bus_read(uint8_t *buf, size_t cap, uint32_t idle_timeout_us)
 {
     (void)idle_timeout_us;
-    size_t n = 0;
-    while (n < cap && !port().bus_reply.empty()) {
-        buf[n++] = port().bus_reply.front();
-        port().bus_reply.pop_front();
-    }
+    std::deque<uint8_t> &reply = port().bus_reply;
+    size_t n = reply.size() < cap ? reply.size() : cap;
+    std::copy(reply.begin(), reply.begin() + (std::ptrdiff_t)n, buf);
+    reply.erase(reply.begin(), reply.begin() + (std::ptrdiff_t)n);
     return n;
 }
 
