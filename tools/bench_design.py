@@ -4,11 +4,12 @@ processes: parallel efficiency, gait trials (episodes) per second per core,
 and whether the two runs wrote the same files (they must).
 
 Each run is the real command in a fresh process, so worker start-up is
-counted. The defaults keep the bench to a few minutes on a shared machine:
-a small swarm and short trials. The paper's 20 s trials cost about 4x more
-per episode; pass --duration-s 20 to time those.
+counted. The defaults keep the bench to about a minute: the paper's 20
+iterations and swarm of 10 (so each iteration splits over the workers as
+the paper's does), in short trials. The paper's 20 s trials cost about 4x
+more per episode; pass --duration-s 20 to time those.
 
-    .venv/bin/python tools/bench_design.py [--swarm 4] [--duration-s 5] [--workers 1 2]
+    .venv/bin/python tools/bench_design.py [--swarm 10] [--duration-s 5] [--workers 1 2]
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ def run_design(out: Path, workers: int, args: argparse.Namespace) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, default=20, help="PSO iterations (paper: 20)")
-    parser.add_argument("--swarm", type=int, default=4, help="particles (default 4)")
+    parser.add_argument("--swarm", type=int, default=10, help="particles (default 10, the paper's swarm)")
     parser.add_argument("--duration-s", type=float, default=5.0, help="length of each gait trial, s (default 5)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts to time")

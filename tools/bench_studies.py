@@ -111,7 +111,7 @@ def main() -> int:
     parser.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
     args = parser.parse_args()
     design = ["design", "--iterations", "20", "--swarm", "10", "--duration-s", "20"] if args.paper else \
-        ["design", "--iterations", "4", "--swarm", "4", "--duration-s", "5"]
+        ["design", "--iterations", "4", "--swarm", "10", "--duration-s", "5"]  # the paper's swarm, short trials
     studies = {
         "design": (design, True, ("design.json", "iterations.csv")),
         "recover": (["recover", "--method", "slmic", "--case", "A", "--quiet"], False, ("result.json",)),

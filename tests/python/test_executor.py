@@ -6,8 +6,8 @@ import sys
 import pytest
 
 from ciqr_host.errors import CiqrError
-from ciqr_host.studies.executor import (InProcessExecutor, ProcessExecutor, RayExecutor, chunks, default_chunksize,
-                                        make_executor, on_this_machine, placement_note)
+from ciqr_host.studies.executor import (CHUNKS_PER_WORKER, InProcessExecutor, ProcessExecutor, RayExecutor, chunks,
+                                        default_chunksize, make_executor, on_this_machine, placement_note)
 
 
 def square_with_pid(x):
@@ -91,7 +91,30 @@ def test_ray_executor_knows_a_cluster_on_this_machine():
     assert placement_note(InProcessExecutor()) is None
 
 
+def _loads_of_equal_items(n_items: int, workers: int) -> list[int]:
+    """Items each worker runs when equal-cost chunks go to whichever worker is free first (Pool.map)."""
+    loads = [0] * workers
+    for chunk in chunks(list(range(n_items)), default_chunksize(n_items, workers)):
+        loads[loads.index(min(loads))] += len(chunk)
+    return loads
+
+
+def test_executor_chunks_keep_the_workers_equally_busy():
+    # A PSO iteration of the paper's swarm (10 particles) on 2 workers: 5 each,
+    # not 6 and 4 (chunks of 2 made one worker wait a sixth of every iteration).
+    assert _loads_of_equal_items(10, 2) == [5, 5]
+    for workers in range(1, 9):
+        for n_items in range(1, 200):
+            size = default_chunksize(n_items, workers)
+            # A chunk is at most a CHUNKS_PER_WORKER-th of a worker's share (or one item) ...
+            assert size == 1 or size <= n_items / (CHUNKS_PER_WORKER * workers)
+            # ... so the last worker to finish is at most one chunk behind the first.
+            loads = _loads_of_equal_items(n_items, workers)
+            assert sum(loads) == n_items and max(loads) - min(loads) <= size
+
+
 def test_executor_chunking_covers_every_item_once():
-    assert default_chunksize(10, 2) == 2  # ceil(10 / 8)
+    assert default_chunksize(10, 2) == 1  # floor(10 / 8), at least 1
     assert default_chunksize(3, 4) == 1
+    assert default_chunksize(100, 2) == 12
     assert chunks(list(range(7)), 3) == [[0, 1, 2], [3, 4, 5], [6]]

@@ -3,6 +3,7 @@ D = mu1 d_c + mu2 d_t (Eq. 12), as in Sect. 4.1.1, and its outputs.
 
     DesignSettings          the options (bounds in cm, weights, duration, seed, swarm)
     evaluate_particle()     one particle -> Evaluation (module-level: runs in workers)
+    reference_fitness()     the normal robot's or the paper's design's numbers (runs in workers too)
     run_design_study()      the swarm through an executor, checkpointed, then the files:
 
   DIR/design.json       the best l, h, d_c, d_t, D, the geometry id and its fields,
@@ -37,7 +38,7 @@ from ..errors import CiqrError
 from ..params_file import write_text_atomically
 from .design import (DesignFitness, LegDesign, base_robot_params, design_document, evaluate_design,
                      robot_file_text, robot_params, write_robot_file)
-from .executor import Executor
+from .executor import Executor, InProcessExecutor
 from .gait_trial import RUNNERS
 from .pso import Evaluation, EvaluationTask, PsoProgress, PsoSettings, Status, SwarmState, run_pso
 
@@ -115,7 +116,8 @@ def evaluate_particle(task: EvaluationTask, duration_s: float, mu1: float, mu2: 
     return Evaluation(fitness.fitness_cm, Status.CAPSIZED if capsized else Status.NORMAL, fitness_info(fitness))
 
 
-def _reference(design: LegDesign | None, s: DesignSettings) -> dict[str, Any]:
+def reference_fitness(design: LegDesign | None, s: DesignSettings) -> dict[str, Any]:
+    """design.json's numbers for a reference robot (None: the normal robot, no prolegs)."""
     with tempfile.TemporaryDirectory(prefix="ciqr_design_") as directory:
         fitness = evaluate_design(design, Path(directory), s.duration_s, s.mu1, s.mu2, s.seed, s.runner)
     return fitness_info(fitness)
@@ -190,7 +192,11 @@ def run_design_study(settings: DesignSettings, out_dir: Path, executor: Executor
     design = LegDesign(float(best[0]), float(best[1]))
     info = state.best_infos[state.global_best]
     robot = write_robot_file(robot_params(design), out_dir / "robot.toml")
-    references = {"normal": _reference(None, settings), "paper_table5": _reference(PAPER_DESIGN, settings)}
+    # The two references are independent trials: through the executor, so
+    # they run side by side instead of on this process alone after the swarm.
+    reference_map = (executor or InProcessExecutor()).map
+    normal, paper = reference_map(functools.partial(reference_fitness, s=settings), [None, PAPER_DESIGN])
+    references = {"normal": normal, "paper_table5": paper}
     references["paper_table5"].update(l_cm=PAPER_DESIGN.l_cm, h_cm=PAPER_DESIGN.h_cm)
     doc = design_document(design, info["d_c_cm"], info["d_t_cm"], info["fitness_cm"], {
         "crawl": info["crawl"], "trot": info["trot"],

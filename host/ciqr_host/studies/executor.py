@@ -27,7 +27,6 @@ better: they start processes of their own instead of the ones Ray prestarts).
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import os
 from collections import Counter
@@ -38,7 +37,7 @@ from ..errors import CiqrError
 T = TypeVar("T")
 R = TypeVar("R")
 
-#: Items per task when the caller does not choose: about four chunks per
+#: Items per task when the caller does not choose: at least four chunks per
 #: worker balance uneven item costs against the per-task overhead.
 CHUNKS_PER_WORKER = 4
 
@@ -59,8 +58,15 @@ class Executor(Protocol):
 
 
 def default_chunksize(n_items: int, workers: int) -> int:
-    """Items per task: ceil(n / (CHUNKS_PER_WORKER * workers)), at least 1."""
-    return max(1, math.ceil(n_items / (CHUNKS_PER_WORKER * max(1, workers))))
+    """Items per task: floor(n / (CHUNKS_PER_WORKER * workers)), at least 1.
+
+    Rounded down, so a chunk is never more than 1/CHUNKS_PER_WORKER of a
+    worker's share and the worker that finishes last is at most one chunk
+    behind. Rounded up, a PSO iteration's 10 particles on 2 workers went in
+    chunks of 2: 3 chunks (6 particles) on one worker, 2 on the other, so
+    every iteration waited a sixth of its time with a worker idle (`ciqr
+    design` at the paper's size ran at 84 % parallel efficiency)."""
+    return max(1, n_items // (CHUNKS_PER_WORKER * max(1, workers)))
 
 
 def chunks(items: Sequence[T], size: int) -> list[list[T]]:
