@@ -6,61 +6,19 @@
 #include <cstdint>
 #include <vector>
 
-extern "C" {
-#include "norflash.h"
-#include "store.h"
-}
+#include "store_rig.hpp"
 
 namespace {
 
-constexpr uint32_t kBase = 0x08000000u;
 constexpr uint32_t kSector = 1024u;
 
-using Bytes = std::vector<uint8_t>;
+using store_rig::Bytes;
 
-struct Rig {
-    norflash_region_t region{3u, kSector};
-    Bytes mem;
-    norflash_t nf{};
-    store_flash_t flash{};
-    store_settings_t settings{};
-    store_t store{};
-
+// The Q-table area's geometry: 1 KB sectors erased in 128-byte steps.
+struct Rig : store_rig::Rig {
     explicit Rig(uint32_t program_size = 4u, const Bytes *image = nullptr)
-        : mem(image != nullptr ? *image : Bytes(3u * kSector, 0xFF))
+        : store_rig::Rig({kSector, 128u, program_size, false}, image)
     {
-        norflash_settings_t s{};
-        s.base_addr = kBase;
-        s.regions = &region;
-        s.region_count = 1u;
-        s.program_size_bytes = program_size;
-        s.erase_step_bytes = 128u;
-        EXPECT_EQ(norflash_init(&nf, &s, mem.data(), mem.size(), nullptr, 0), CIQR_OK);
-        flash = norflash_flash(&nf);
-        settings.slot_addr[0] = kBase + kSector;
-        settings.slot_addr[1] = kBase + 2u * kSector;
-        settings.slot_size_bytes = kSector;
-        settings.kind = STORE_KIND_DEFAULT;
-        EXPECT_EQ(store_init(&store, &settings, &flash), CIQR_OK);
-    }
-    void reboot()
-    {
-        norflash_power_restore(&nf);
-        store = store_t{};
-        ASSERT_EQ(store_init(&store, &settings, &flash), CIQR_OK);
-    }
-    ciqr_err_t load(Bytes &out)
-    {
-        out.assign(kSector, 0);
-        size_t len = 0;
-        const ciqr_err_t err = store_load(&store, out.data(), out.size(), &len);
-        out.resize(err == CIQR_OK ? len : 0u);
-        return err;
-    }
-    uint32_t work_steps() const
-    {
-        const norflash_stats_t st = norflash_stats(&nf);
-        return st.bytes_programmed + st.erase_steps;
     }
 };
 
