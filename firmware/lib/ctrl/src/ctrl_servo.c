@@ -76,12 +76,17 @@ static void sync_write(ctrl_t *c, dxl_item_id_t what, uint16_t mask, const int32
 static void write_goals(ctrl_t *c, uint16_t mask, const int32_t *ticks)
 {
     const dxl_item_t *it = item(DXL_ITEM_GOAL_POSITION);
-    int32_t values[CIQR_NUM_JOINTS];
-    size_t n = 0u;
-    for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
-        if ((mask & (1u << j)) != 0u) {
-            values[n++] = ticks[j];
+    int32_t driven[CIQR_NUM_JOINTS];
+    const int32_t *values = ticks; /* every joint: the goals as they are */
+    size_t n = CIQR_NUM_JOINTS;
+    if (mask != CTRL_ALL_JOINTS) {
+        n = 0u;
+        for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
+            if ((mask & (1u << j)) != 0u) {
+                driven[n++] = ticks[j];
+            }
         }
+        values = driven;
     }
     if (c->sv.goal_pkt_mask != mask) {
         uint8_t ids[CIQR_NUM_JOINTS];
@@ -368,8 +373,12 @@ static bool sync_read(ctrl_t *c)
         /* Ask for exactly what is still due, so the read returns as soon as it
          * is in instead of waiting out the idle timeout. */
         size_t due = 0u;
-        for (uint32_t m = missing; m != 0u; m &= m - 1u) {
-            due += STATUS_BYTES(CTRL_READ_LEN);
+        if (rounds == 0u) {
+            due = (size_t)c->sr.n_ids * STATUS_BYTES(CTRL_READ_LEN); /* all are missing before the first read */
+        } else {
+            for (uint32_t m = missing; m != 0u; m &= m - 1u) {
+                due += STATUS_BYTES(CTRL_READ_LEN);
+            }
         }
         size_t pending = dxl_parser_pending(&c->parser);
         size_t want = due > pending ? due - pending : 1u;
@@ -455,17 +464,24 @@ static void check_motion(ctrl_t *c, unsigned j, const uint8_t *d, float present,
     }
 }
 
-/* Hardware, temperature, tracking and jam checks of a servo that answered with data. */
-static void check_answer(ctrl_t *c, unsigned j, const uint8_t *d, uint8_t error_byte, uint32_t now_us)
+/*
+ * Present Position (2 bytes, unsigned) of block @p d in degrees:
+ * dxl_ticks_to_deg(k_model, ticks) without the call per servo. The same
+ * value, since (float)ticks - (float)centre is exact (both integers below
+ * 2^24) and so equals (float)(ticks - centre), a subtraction in integers,
+ * and the quotient by ticks_per_deg equals the product by the exact
+ * DXL_XL320_DEG_PER_TICK for every 16-bit reading (dxl.h).
+ */
+static float present_deg(const uint8_t *d)
+{
+    return (float)((int32_t)ciqr_le_get_u16(d) - k_model->position_center_ticks) * DXL_XL320_DEG_PER_TICK;
+}
+
+/* Hardware, temperature, tracking and jam checks of a servo that answered
+ * with data, @p present its Present Position. */
+static void check_answer(ctrl_t *c, unsigned j, const uint8_t *d, float present, uint8_t error_byte, uint32_t now_us)
 {
     uint16_t bit = (uint16_t)(1u << j);
-    int32_t ticks = (int32_t)ciqr_le_get_u16(d); /* Present Position: 2 bytes, unsigned */
-    /* dxl_ticks_to_deg(k_model, ticks) without the call per servo: the same
-     * value, since (float)ticks - (float)centre is exact (both integers below
-     * 2^24) and so equals (float)(ticks - centre), a subtraction in integers,
-     * and the quotient by ticks_per_deg equals the product by the exact
-     * DXL_XL320_DEG_PER_TICK for every 16-bit reading (dxl.h). */
-    const float present = (float)(ticks - k_model->position_center_ticks) * DXL_XL320_DEG_PER_TICK;
     c->sv.present_deg[j] = present;
     c->sv.present_mask |= bit;
     c->sv.seen_mask |= bit;
@@ -479,6 +495,41 @@ static void check_answer(ctrl_t *c, unsigned j, const uint8_t *d, uint8_t error_
         return;
     }
     check_motion(c, j, d, present, now_us);
+}
+
+/*
+ * True when the answer of joint @p j (block @p d, Present Position
+ * @p present, error byte @p error_byte) is the usual one, after which
+ * check_answer() changes no state but the reading and the joint's bits:
+ * no alert, no hardware error, not hot, and not driven (disarmed, or sent
+ * no goal) or within both fault.jam_deg and fault.track_deg of its goal.
+ * check_answer() would then record the reading and clear the joint's jam
+ * and tracking bits (the distance compared on the bits of the floats, as
+ * check_motion() does).
+ */
+static bool usual_answer(const ctrl_t *c, unsigned j, const uint8_t *d, float present, uint8_t error_byte)
+{
+    if (DXL_ERROR_IS_ALERT(error_byte) || d[OFF_HW_ERROR] != 0u || d[OFF_TEMPERATURE] > CTRL_PU(c, CTRL_P_F_TEMP)) {
+        return false;
+    }
+    if (!c->armed || (c->sv.goal_mask & (1u << j)) == 0u) {
+        return true;
+    }
+    const uint32_t gap_bits = ciqr_le_f32_bits(fabsf(c->sv.cmd_deg[j] - present));
+    return gap_bits <= ciqr_le_f32_bits(CTRL_PF(c, CTRL_P_F_JAM_DEG)) &&
+           gap_bits <= ciqr_le_f32_bits(CTRL_PF(c, CTRL_P_F_TRACK_DEG));
+}
+
+/* The mask bits of the joints in @p usual (usual_answer()): what check_poll()
+ * and check_answer() set one by one, set at once. Returns 0 (none left). */
+static uint16_t settle_usual(ctrl_t *c, uint16_t usual)
+{
+    c->sv.responding |= usual;
+    c->sv.present_mask |= usual;
+    c->sv.seen_mask |= usual;
+    c->sv.jam_mask &= (uint16_t)~usual;
+    c->sv.tracking_mask &= (uint16_t)~usual;
+    return 0u;
 }
 
 /*
@@ -505,12 +556,19 @@ static bool flaky(ctrl_t *c, unsigned j, bool missed)
     return n != 0u && missed && misses >= n && misses > run;
 }
 
-/* Fault bookkeeping of one poll, in request order (the chain rule in ctrl.h);
- * @p clean: no noise on the bus in this poll (sync_read). */
+/*
+ * Fault bookkeeping of one poll, in request order (the chain rule in ctrl.h);
+ * @p clean: no noise on the bus in this poll (sync_read). A usual answer
+ * (usual_answer()) stores its joint's reading and counters at once and its
+ * mask bits are gathered; they are set before any other servo is looked at,
+ * so every rule (and fail()) sees the state it saw when each servo's bits were
+ * set as it came.
+ */
 static void check_poll(ctrl_t *c, uint32_t now_us, bool clean)
 {
     bool suspect_seen = false;
     bool bus_alive = false; /* a servo before this one answered: the bus and the host were there */
+    uint16_t usual = 0u;    /* joints with a usual answer, their mask bits not set yet */
     uint32_t limit = CTRL_PU(c, CTRL_P_F_NOREPLY);
     for (unsigned k = 0u; k < c->sr.n_ids; k++) {
         unsigned j = (unsigned)c->sr.ids[k] - 1u;
@@ -521,13 +579,24 @@ static void check_poll(ctrl_t *c, uint32_t now_us, bool clean)
         uint8_t eb = answered ? c->sr.error[k] : 0u;
         const uint8_t *d = dxl_sync_read_data_at(&c->sr, k);
         if (d != NULL) {
+            const float present = present_deg(d);
+            bus_alive = true;
+            if (usual_answer(c, j, d, present, eb)) {
+                /* What the path below does for it, but the mask bits. */
+                c->sv.bad_polls[j] = 0u;
+                c->sv.miss_history[j] = (uint16_t)(c->sv.miss_history[j] << 1); /* flaky(c, j, false) */
+                c->sv.present_deg[j] = present;
+                usual |= bit;
+                continue;
+            }
+            usual = settle_usual(c, usual);
             c->sv.responding |= bit;
             c->sv.bad_polls[j] = 0u;
             (void)flaky(c, j, false);
-            check_answer(c, j, d, eb, now_us);
-            bus_alive = true;
+            check_answer(c, j, d, present, eb, now_us);
             continue;
         }
+        usual = settle_usual(c, usual);
         /* A miss says something about this servo alone only when the bus
          * and the host were there (a servo before it answered) and no noise
          * could have eaten its answer. */
@@ -558,6 +627,7 @@ static void check_poll(ctrl_t *c, uint32_t now_us, bool clean)
             fail(c, j, LINK_SERVO_FAULT_INTERMITTENT, 0u);
         }
     }
+    (void)settle_usual(c, usual);
 }
 
 /* The one sync read of the servos in @p mask, and its fault bookkeeping. */

@@ -85,11 +85,22 @@ const uint16_t dxl_crc_table2[256] = {
 
 /* Two bytes a step: the CRC's high byte meets the first, its low byte the
  * second (dxl_crc_step() twice, folded through dxl_crc_table2). */
+static inline uint32_t crc_pair(uint32_t crc, const uint8_t *d)
+{
+    return (uint32_t)dxl_crc_table2[((crc >> 8) ^ d[0]) & 0xFFu] ^ dxl_crc_table[(crc ^ d[1]) & 0xFFu];
+}
+
+/* Four bytes a loop round (two steps), so the loop's own count and branch
+ * are paid once per four bytes. */
 uint32_t dxl_crc_run(uint32_t crc, const uint8_t *d, size_t n)
 {
-    const uint8_t *end = d + (n & ~(size_t)1u);
-    for (; d != end; d += 2) {
-        crc = (uint32_t)dxl_crc_table2[((crc >> 8) ^ d[0]) & 0xFFu] ^ dxl_crc_table[(crc ^ d[1]) & 0xFFu];
+    const uint8_t *end = d + (n & ~(size_t)3u);
+    for (; d != end; d += 4) {
+        crc = crc_pair(crc_pair(crc, d), d + 2);
+    }
+    if ((n & 2u) != 0u) {
+        crc = crc_pair(crc, d);
+        d += 2;
     }
     return (n & 1u) != 0u ? dxl_crc_step(crc, *d) : crc;
 }

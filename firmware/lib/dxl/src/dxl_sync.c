@@ -151,6 +151,46 @@ static bool has_stuffing_pattern(const uint8_t *r, size_t n)
     return false;
 }
 
+typedef size_t word_t; /* the machine word copy_finds_fd() works in */
+
+/* The bytes of @p w (a word read from memory) that are 0xFD, as the top bit
+ * of each: the classic "has a zero byte" of w ^ FDFD..FD, (x - 0101..01) &
+ * ~x & 8080..80, which is non-zero exactly when some byte of x is zero. */
+static inline word_t fd_bytes(word_t w)
+{
+    const word_t ones = (word_t)-1 / 0xFFu;
+    w ^= ones * 0xFDu;
+    return (w - ones) & ~w & (ones << 7);
+}
+
+/* The word at @p src + @p k copied to @p dst + @p k; its FD bytes. */
+static inline word_t copy_word(uint8_t *dst, const uint8_t *src, size_t k)
+{
+    word_t w;
+    memcpy(&w, src + k, sizeof w);
+    memcpy(dst + k, &w, sizeof w);
+    return fd_bytes(w);
+}
+
+/*
+ * Copy @p n bytes from @p src to @p dst a word at a time, and say whether
+ * one of them is 0xFD, the byte a stuffing pattern FF FF FD needs (then
+ * has_stuffing_pattern() tells). The last word may overlap the one before;
+ * no byte past @p n is read or written.
+ */
+static bool copy_finds_fd(uint8_t *dst, const uint8_t *src, size_t n)
+{
+    if (n < sizeof(word_t)) {
+        memcpy(dst, src, n);
+        return memchr(src, 0xFD, n) != NULL;
+    }
+    word_t hits = copy_word(dst, src, 0u) | copy_word(dst, src, n - sizeof(word_t));
+    for (size_t k = sizeof(word_t); k + sizeof(word_t) < n; k += sizeof(word_t)) {
+        hits |= copy_word(dst, src, k); /* the words between the first and the last */
+    }
+    return hits != 0u;
+}
+
 /*
  * The usual case of a healthy bus: the answers expected next, whole and plain,
  * one after the other from the start of @p d (@p n bytes), with nothing
@@ -158,56 +198,69 @@ static bool has_stuffing_pattern(const uint8_t *r, size_t n)
  * same parser stats, nothing left to release) and recorded as
  * dxl_sync_read_accept() would record it, but without the parser's general
  * search: only the packet ids[next] sends is looked for. The parser's state
- * does not change within the run, so it is checked once; each answer costs
- * its header compare, its CRC and its copy. Returns the bytes taken (whole
- * answers); it stops at the first bytes that are anything else (an echo,
- * noise, a servo out of turn, an error answer of another length, a cut
- * packet), which dxl_parser_feed() then sees as before.
+ * does not change within the run, so it is checked once. Returns the bytes
+ * taken (whole answers); it stops at the first bytes that are anything else
+ * (an echo, noise, a servo out of turn, an error answer of another length, a
+ * cut packet, a stuffed one), which dxl_parser_feed() then sees as before.
+ * The data row of an answer it stops at, or of an error answer, may have been
+ * written: rows are read only under their valid bit.
  */
-/* Not inlined into dxl_sync_read_feed: on its own the per-answer loop keeps
- * its state in registers (inlined, the parser's fallback around it made the
- * compiler spill it to the stack on every answer). */
+/* Not inlined into dxl_sync_read_feed: on its own the per-answer loops keep
+ * their state in registers (inlined, the parser's fallback around them made
+ * the compiler spill it to the stack on every answer). */
 __attribute__((noinline)) static size_t take_expected(dxl_sync_read_t *sr, dxl_parser_t *p, const uint8_t *d, size_t n)
 {
-    const size_t length = 2u + (size_t)sr->length + DXL_CRC_SIZE; /* INST, ERR, the data, the CRC */
+    const size_t n_data = sr->length;
+    const size_t length = 2u + n_data + DXL_CRC_SIZE; /* INST, ERR, the data, the CRC */
     const size_t need = DXL_HEADER_SIZE + length;
     if (p->len != 0u || p->release != 0u || length > dxl_parser_max_length(p) ||
         !(p->settings.accept & DXL_ACCEPT_STATUS)) {
         return 0u;
     }
+    /* Bytes 4-7 of the status expected: ID, LEN (2, LE), INST; the ID goes in per answer. */
+    const uint32_t id_len_inst = ((uint32_t)length << 8) | ((uint32_t)DXL_INST_STATUS << 24);
     const unsigned first = sr->next;
-    size_t off = 0u;
-    unsigned i = first;
-    for (; i < sr->n_ids && n - off >= need; i++, off += need) {
-        const uint8_t *a = d + off;
-        if (ciqr_le_get_u32(a) != 0x00FDFFFFu || a[4] != sr->ids[i] || ciqr_le_get_u16(a + 5) != length ||
-            a[7] != (uint8_t)DXL_INST_STATUS) {
+    const size_t fit = n / need; /* whole answers in d */
+    const unsigned stop = sr->n_ids - first < fit ? sr->n_ids : (unsigned)(first + fit);
+    /* Two passes, each with few values live, which then stay in registers:
+     * the headers and the CRCs (a call each), then the data and the error
+     * bytes; the masks follow, at once unless an answer has an error. */
+    unsigned good = first;
+    for (const uint8_t *a = d; good < stop; good++, a += need) {
+        if (ciqr_le_get_u32(a) != 0x00FDFFFFu || ciqr_le_get_u32(a + 4) != (id_len_inst | sr->ids[good]) ||
+            (uint16_t)dxl_crc_run(DXL_CRC_AFTER_HEADER, a + DXL_HEADER_START_SIZE,
+                                  need - DXL_CRC_SIZE - DXL_HEADER_START_SIZE) != ciqr_le_get_u16(a + need - DXL_CRC_SIZE)) {
             break;
         }
-        const uint32_t crc =
-            dxl_crc_run(DXL_CRC_AFTER_HEADER, a + DXL_HEADER_START_SIZE, need - DXL_CRC_SIZE - DXL_HEADER_START_SIZE);
-        if ((uint16_t)crc != ciqr_le_get_u16(a + need - DXL_CRC_SIZE) ||
+    }
+    unsigned i = first;
+    unsigned errors = 0u; /* the error bytes or'ed: zero on a healthy bus */
+    for (const uint8_t *a = d; i < good; i++, a += need) {
+        /* A stuffing pattern needs an FD after FF FF inside INST..PARAM; INST
+         * is 0x55, so the FD is in the data. */
+        if (copy_finds_fd(sr->data[i], a + DXL_HEADER_SIZE + 2u, n_data) &&
             has_stuffing_pattern(a + DXL_HEADER_SIZE, length - DXL_CRC_SIZE)) {
             break;
         }
-        /* dxl_sync_read_accept() of this status from ids[i] of the requested length. */
-        const uint32_t bit = 1u << i;
-        const uint8_t error = a[DXL_HEADER_SIZE + 1u];
-        sr->answered |= bit;
-        sr->error[i] = error;
-        if (DXL_ERROR_IS_ALERT(error)) {
-            sr->alerts |= bit;
-        } else {
-            sr->alerts &= ~bit;
-        }
-        if (DXL_ERROR_NUMBER(error) != 0u) {
-            sr->valid &= ~bit;
-        } else {
-            memcpy(sr->data[i], a + DXL_HEADER_SIZE + 2u, sr->length);
-            sr->valid |= bit;
+        sr->error[i] = a[DXL_HEADER_SIZE + 1u];
+        errors |= a[DXL_HEADER_SIZE + 1u];
+    }
+    /* dxl_sync_read_accept() of each status taken, from ids[k] of the requested length. */
+    const uint32_t taken = (uint32_t)(((uint64_t)1u << i) - ((uint64_t)1u << first));
+    sr->answered |= taken;
+    if (errors == 0u) {
+        sr->valid |= taken;
+        sr->alerts &= ~taken;
+    } else {
+        for (unsigned k = first; k < i; k++) {
+            const uint32_t bit = 1u << k;
+            const uint8_t error = sr->error[k];
+            sr->alerts = DXL_ERROR_IS_ALERT(error) ? sr->alerts | bit : sr->alerts & ~bit;
+            sr->valid = DXL_ERROR_NUMBER(error) != 0u ? sr->valid & ~bit : sr->valid | bit;
         }
     }
     sr->next = (uint8_t)i;
+    const size_t off = (size_t)(i - first) * need;
     p->stats.rx_bytes += (uint32_t)off;
     p->stats.packets += i - first;
     return off;
@@ -223,6 +276,9 @@ ciqr_err_t dxl_sync_read_feed(dxl_sync_read_t *sr, dxl_parser_t *p, const uint8_
     for (;;) {
         size_t used = take_expected(sr, p, data + off, len - off);
         off += used;
+        if (off == len && p->len == 0u && p->release == 0u) {
+            return CIQR_OK; /* all taken, nothing held: dxl_parser_feed() would find nothing */
+        }
         if (dxl_parser_feed(p, data + off, len - off, &used, &pkt) != CIQR_OK) {
             return CIQR_OK;
         }
@@ -242,7 +298,8 @@ ciqr_err_t dxl_sync_read_finish(dxl_sync_read_t *sr, dxl_parser_t *p)
         return CIQR_ERR_ARG;
     }
     dxl_packet_t pkt;
-    while (dxl_parser_flush(p, &pkt) == CIQR_OK) {
+    /* Nothing held (the usual end of a healthy read): no flush to try. */
+    while ((p->len != 0u || p->release != 0u) && dxl_parser_flush(p, &pkt) == CIQR_OK) {
         (void)dxl_sync_read_accept(sr, &pkt);
     }
     const uint32_t all = all_mask(sr);
