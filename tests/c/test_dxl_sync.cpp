@@ -479,4 +479,111 @@ TEST(DxlSync, GoalPositionsOfTwelveXl320sInOneSyncWrite)
     }
 }
 
+// The same shortcut at every block length the fast copy treats apart (under
+// one word, one to two words, longer) and on blocks made mostly of 0xFD and
+// 0xFF bytes: a lone FD, FF FD, FF FF FD (stuffed on the wire) at every
+// place, which the word-wide FD search must hand to the exact check.
+TEST(DxlSync, FeedMatchesThePlainParserLoopAtEveryBlockLengthOnFdRichData)
+{
+    uint32_t rng = 777u;
+    auto next = [&rng](uint32_t n) {
+        rng = rng * 1664525u + 1013904223u;
+        return (rng >> 8) % n;
+    };
+    const std::vector<uint8_t> ids = {5, 6, 7, 1, 2, 3, 4};
+    for (uint16_t length : {1, 2, 3, 7, 8, 9, 13, 14, 15, 16, 17, 23, 24, 32}) {
+        for (int trial = 0; trial < 300; trial++) {
+            SCOPED_TRACE(testing::Message() << "length " << length << " trial " << trial);
+            dxl_sync_read_t a{}, b{};
+            ASSERT_EQ(dxl_sync_read_init(&a, 100, length, ids.data(), ids.size()), CIQR_OK);
+            ASSERT_EQ(dxl_sync_read_init(&b, 100, length, ids.data(), ids.size()), CIQR_OK);
+            dxl_parser_settings_t ps = dxl_parser_settings_default;
+            ps.accept = DXL_ACCEPT_STATUS;
+            uint8_t rx_a[DXL_RX_BUFFER_SIZE(DXL_SYNC_DATA_MAX)], rx_b[DXL_RX_BUFFER_SIZE(DXL_SYNC_DATA_MAX)];
+            dxl_parser_t pa{}, pb{};
+            ASSERT_EQ(dxl_parser_init(&pa, &ps, rx_a, sizeof rx_a), CIQR_OK);
+            ASSERT_EQ(dxl_parser_init(&pb, &ps, rx_b, sizeof rx_b), CIQR_OK);
+            std::vector<Bytes> parts;
+            for (size_t k = 0; k < ids.size(); k++) {
+                Bytes block(length);
+                for (auto &byte : block) {
+                    const uint32_t pick = next(8);
+                    byte = pick < 3u ? 0xFD : pick < 6u ? 0xFF : static_cast<uint8_t>(next(256));
+                }
+                const uint8_t error = next(6) == 0u ? static_cast<uint8_t>(next(256)) : 0u;
+                const uint32_t shape = length >= 4u ? next(6) : 5u;
+                const size_t at = next(length - 2u > 0u ? length - 2u : 1u);
+                if (shape <= 1u) {
+                    // One byte short, with FF FF FD in it: stuffed, it has the
+                    // expected LEN on the wire, and is no valid answer.
+                    block.resize(length - 1u);
+                    block[at % (length - 3u)] = 0xFF;
+                    block[at % (length - 3u) + 1u] = 0xFF;
+                    block[at % (length - 3u) + 2u] = 0xFD;
+                }
+                Bytes pkt = status(ids[k], error, block);
+                if (shape == 2u) {
+                    // FF FF FD without its stuffing byte, the CRC right: a
+                    // stuffing error, never data.
+                    pkt[9 + at] = 0xFF;
+                    pkt[9 + at + 1] = 0xFF;
+                    pkt[9 + at + 2] = 0xFD;
+                    const uint16_t crc = dxl_crc16(DXL_CRC_INIT, pkt.data(), pkt.size() - 2);
+                    pkt[pkt.size() - 2] = static_cast<uint8_t>(crc & 0xFF);
+                    pkt[pkt.size() - 1] = static_cast<uint8_t>(crc >> 8);
+                }
+                if (next(10) == 0u) {
+                    pkt[pkt.size() - 2] ^= 0x01; // bad CRC
+                }
+                if (next(10) != 0u) {
+                    parts.push_back(pkt); // else silent
+                }
+            }
+            const Bytes line_bytes = cat(parts);
+            const size_t chunk = next(3) == 0u ? 1u + next(30) : line_bytes.size() + 1u;
+            for (size_t off = 0; off < line_bytes.size(); off += chunk) {
+                const size_t n = std::min(chunk, line_bytes.size() - off);
+                ASSERT_EQ(dxl_sync_read_feed(&a, &pa, line_bytes.data() + off, n), CIQR_OK);
+                size_t used = 0, done = 0;
+                dxl_packet_t pkt;
+                while (dxl_parser_feed(&pb, line_bytes.data() + off + done, n - done, &used, &pkt) == CIQR_OK) {
+                    done += used;
+                    (void)dxl_sync_read_accept(&b, &pkt);
+                }
+            }
+            EXPECT_EQ(dxl_sync_read_finish(&a, &pa) == CIQR_OK, [&] {
+                dxl_packet_t pkt;
+                while (dxl_parser_flush(&pb, &pkt) == CIQR_OK) {
+                    (void)dxl_sync_read_accept(&b, &pkt);
+                }
+                return dxl_sync_read_missing(&b) == 0u;
+            }());
+            EXPECT_EQ(a.answered, b.answered);
+            EXPECT_EQ(a.valid, b.valid);
+            EXPECT_EQ(a.alerts, b.alerts);
+            EXPECT_EQ(a.next, b.next);
+            EXPECT_EQ(a.unexpected, b.unexpected);
+            for (size_t k = 0; k < ids.size(); k++) {
+                if ((a.answered >> k) & 1u) {
+                    EXPECT_EQ(a.error[k], b.error[k]) << k;
+                }
+                if ((a.valid >> k) & 1u) {
+                    EXPECT_EQ(Bytes(a.data[k], a.data[k] + length), Bytes(b.data[k], b.data[k] + length)) << k;
+                }
+            }
+            const dxl_parser_stats_t sa = dxl_parser_get_stats(&pa), sb = dxl_parser_get_stats(&pb);
+            EXPECT_EQ(sa.rx_bytes, sb.rx_bytes);
+            EXPECT_EQ(sa.packets, sb.packets);
+            EXPECT_EQ(sa.crc_errors, sb.crc_errors);
+            EXPECT_EQ(sa.dropped_bytes, sb.dropped_bytes);
+            EXPECT_EQ(sa.format_errors, sb.format_errors);
+            EXPECT_EQ(sa.stuffing_errors, sb.stuffing_errors);
+            EXPECT_EQ(sa.truncated, sb.truncated);
+            if (HasFailure()) {
+                return;
+            }
+        }
+    }
+}
+
 }  // namespace

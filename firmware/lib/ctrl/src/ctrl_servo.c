@@ -30,6 +30,10 @@
 
 static const dxl_model_t *const k_model = &dxl_model_xl320;
 
+#if CIQR_NUM_JOINTS != 12
+#error "poll()'s table of servo IDs is written for 12 joints"
+#endif
+
 static void poll(ctrl_t *c, uint16_t mask, uint32_t now_us);
 
 static uint8_t servo_id(unsigned joint) { return (uint8_t)(joint + 1u); }
@@ -638,17 +642,26 @@ static void poll(ctrl_t *c, uint16_t mask, uint32_t now_us)
     if (mask == 0u) {
         return;
     }
-    uint8_t ids[CIQR_NUM_JOINTS];
-    size_t n = 0u;
+    /* Every servo ID twice over: the poll order of all twelve from any first joint. */
+    static const uint8_t k_ids_twice[2u * CIQR_NUM_JOINTS] = {1u, 2u, 3u, 4u, 5u, 6u, 7u, 8u, 9u, 10u, 11u, 12u,
+                                                              1u, 2u, 3u, 4u, 5u, 6u, 7u, 8u, 9u, 10u, 11u, 12u};
+    uint8_t some[CIQR_NUM_JOINTS];
+    const unsigned first = c->sv.poll_first % CIQR_NUM_JOINTS;
+    const uint8_t *ids = &k_ids_twice[first];
+    size_t n = CIQR_NUM_JOINTS;
     /* The order rotates by one joint a poll: no servo is always the first,
      * whose silence cannot be told from a stalled bus (the intermittent rule). */
-    for (unsigned k = 0u, j = c->sv.poll_first % CIQR_NUM_JOINTS; k < CIQR_NUM_JOINTS; k++) {
-        if ((mask & (1u << j)) != 0u) {
-            ids[n++] = servo_id(j);
+    if (mask != CTRL_ALL_JOINTS) {
+        n = 0u;
+        for (unsigned k = 0u, j = first; k < CIQR_NUM_JOINTS; k++) {
+            if ((mask & (1u << j)) != 0u) {
+                some[n++] = servo_id(j);
+            }
+            j = j + 1u < CIQR_NUM_JOINTS ? j + 1u : 0u;
         }
-        j = j + 1u < CIQR_NUM_JOINTS ? j + 1u : 0u;
+        ids = some;
     }
-    c->sv.poll_first = (uint8_t)((c->sv.poll_first + 1u) % CIQR_NUM_JOINTS);
+    c->sv.poll_first = (uint8_t)(first + 1u < CIQR_NUM_JOINTS ? first + 1u : 0u);
     /* Set up every time (a copy of a dozen IDs): the list follows the faults. */
     if (dxl_sync_read_init(&c->sr, CTRL_READ_ADDR, CTRL_READ_LEN, ids, n) == CIQR_OK) {
         bool clean = sync_read(c);

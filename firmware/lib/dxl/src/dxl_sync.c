@@ -151,7 +151,7 @@ static bool has_stuffing_pattern(const uint8_t *r, size_t n)
     return false;
 }
 
-typedef size_t word_t; /* the machine word copy_finds_fd() works in */
+typedef uint64_t word_t; /* the word copy_finds_fd() works in: two cover the XL-320 block of 14 bytes */
 
 /* The bytes of @p w (a word read from memory) that are 0xFD, as the top bit
  * of each: the classic "has a zero byte" of w ^ FDFD..FD, (x - 0101..01) &
@@ -172,23 +172,29 @@ static inline word_t copy_word(uint8_t *dst, const uint8_t *src, size_t k)
     return fd_bytes(w);
 }
 
-/*
- * Copy @p n bytes from @p src to @p dst a word at a time, and say whether
- * one of them is 0xFD, the byte a stuffing pattern FF FF FD needs (then
- * has_stuffing_pattern() tells). The last word may overlap the one before;
- * no byte past @p n is read or written.
- */
-static bool copy_finds_fd(uint8_t *dst, const uint8_t *src, size_t n)
+/* copy_finds_fd() of a block that is not one or two words long: byte by byte. */
+static bool copy_bytes_finds_fd(uint8_t *dst, const uint8_t *src, size_t n)
 {
-    if (n < sizeof(word_t)) {
-        memcpy(dst, src, n);
-        return memchr(src, 0xFD, n) != NULL;
+    bool fd = false;
+    for (size_t k = 0u; k < n; k++) {
+        dst[k] = src[k];
+        fd = fd || src[k] == 0xFDu;
     }
-    word_t hits = copy_word(dst, src, 0u) | copy_word(dst, src, n - sizeof(word_t));
-    for (size_t k = sizeof(word_t); k + sizeof(word_t) < n; k += sizeof(word_t)) {
-        hits |= copy_word(dst, src, k); /* the words between the first and the last */
+    return fd;
+}
+
+/*
+ * Copy @p n bytes from @p src to @p dst, and say whether one of them is 0xFD,
+ * the byte a stuffing pattern FF FF FD needs (then has_stuffing_pattern()
+ * tells). A block of one to two words goes as its first and its last word
+ * (they may overlap); no byte past @p n is read or written.
+ */
+static inline bool copy_finds_fd(uint8_t *dst, const uint8_t *src, size_t n)
+{
+    if (n >= sizeof(word_t) && n <= 2u * sizeof(word_t)) {
+        return (copy_word(dst, src, 0u) | copy_word(dst, src, n - sizeof(word_t))) != 0u;
     }
-    return hits != 0u;
+    return copy_bytes_finds_fd(dst, src, n);
 }
 
 /*
