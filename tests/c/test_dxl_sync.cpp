@@ -2,6 +2,7 @@
 // silent ones) and the per-tick sync write of goal positions.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <vector>
 
 #include "vectors.hpp"
@@ -396,6 +397,49 @@ TEST(DxlSync, InitRejectsRequestsItCannotHold)
 // what a plain uniqueness-and-range check says: every rotation of rising
 // lists, the same with one ID repeated or moved, IDs past 252, and seeded
 // random lists of small IDs (many repeats).
+// A rotating poll order: turning the request round by one is dxl_sync_read_init()
+// of the turned list (the same request bytes, answers forgotten), and the
+// request encoded with a CRC kept from before is byte for byte the one
+// encoded afresh.
+TEST(DxlSync, RotateIsInitOfTheTurnedListAndKnownCrcEncodesTheSameBytes)
+{
+    std::vector<uint8_t> ids = {4, 5, 6, 7, 8, 9, 10, 11, 12, 1, 2, 3};
+    dxl_sync_read_t sr{};
+    ASSERT_EQ(dxl_sync_read_init(&sr, kBlockAddress, kBlockLength, ids.data(), ids.size()), CIQR_OK);
+    for (int turn = 0; turn < 30; turn++) {
+        sr.answered = sr.valid = sr.alerts = 0x5u; // as a read would leave them
+        sr.next = 3;
+        dxl_sync_read_rotate(&sr);
+        std::rotate(ids.begin(), ids.begin() + 1, ids.end());
+        dxl_sync_read_t fresh{};
+        ASSERT_EQ(dxl_sync_read_init(&fresh, kBlockAddress, kBlockLength, ids.data(), ids.size()), CIQR_OK);
+        EXPECT_EQ(Bytes(sr.ids, sr.ids + sr.n_ids), ids);
+        EXPECT_EQ(sr.n_ids, fresh.n_ids);
+        EXPECT_EQ(sr.address, fresh.address);
+        EXPECT_EQ(sr.length, fresh.length);
+        EXPECT_EQ(sr.answered | sr.valid | sr.alerts | sr.next | sr.unexpected, 0u);
+        uint8_t a[DXL_SYNC_READ_SIZE_MAX(12)], b[DXL_SYNC_READ_SIZE_MAX(12)];
+        const dxl_encoded_t ea = dxl_sync_read_encode(&fresh, a, sizeof a);
+        ASSERT_EQ(ea.err, CIQR_OK);
+        ASSERT_EQ(ea.len, DXL_SYNC_READ_SIZE_PLAIN(12));
+        const uint16_t crc = static_cast<uint16_t>(a[ea.len - 2] | (a[ea.len - 1] << 8));
+        const dxl_encoded_t eb = dxl_sync_read_encode_known(&sr, b, sizeof b, crc);
+        ASSERT_EQ(eb.err, CIQR_OK);
+        EXPECT_EQ(Bytes(a, a + ea.len), Bytes(b, b + eb.len)) << turn;
+        EXPECT_EQ(dxl_sync_read_encode_known(&sr, b, ea.len - 1, crc).err, CIQR_ERR_NO_SPACE);
+    }
+    dxl_sync_read_t one{};
+    const uint8_t solo = 7;
+    ASSERT_EQ(dxl_sync_read_init(&one, kBlockAddress, kBlockLength, &solo, 1), CIQR_OK);
+    dxl_sync_read_rotate(&one);
+    EXPECT_EQ(one.ids[0], 7);
+    EXPECT_EQ(one.n_ids, 1);
+    dxl_sync_read_rotate(nullptr); // ignored
+    uint8_t buf[DXL_SYNC_READ_SIZE_MAX(12)];
+    EXPECT_EQ(dxl_sync_read_encode_known(nullptr, buf, sizeof buf, 0).err, CIQR_ERR_ARG);
+    EXPECT_EQ(dxl_sync_read_encode_known(&one, nullptr, sizeof buf, 0).err, CIQR_ERR_ARG);
+}
+
 TEST(DxlSync, InitAcceptsExactlyTheListsOfUniqueValidIds)
 {
     auto expected = [](const std::vector<uint8_t> &ids) {

@@ -2,7 +2,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
+#include <cstring>
 #include <limits>
+#include <vector>
 
 extern "C" {
 #include "kin.h"
@@ -143,6 +146,45 @@ TEST(KinGeomCheck, RejectsNonPositiveOrNonFiniteLengths)
     g.hip_keepout_m = 0.0f;
     EXPECT_EQ(kin_geom_check(&g), CIQR_OK);
     EXPECT_EQ(kin_geom_check(nullptr), CIQR_ERR_ARG);
+}
+
+// The firmware's slew limit clamps joint by joint with kin_clamp_joint_deg();
+// it must give kin_clamp_deg()'s values bit for bit, and kin_clamp_deg() must
+// flag exactly the joints it changed (NaN included), on edges and on noise.
+TEST(KinLimits, ClampJointIsClampDegJointByJoint)
+{
+    const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+    std::vector<float> values = {nan, -nan, inf, -inf, 0.0f, -0.0f, 1e-30f, -1e-30f, 1e30f, -1e30f};
+    for (int i = 0; i < CIQR_NUM_JOINTS; i++) {
+        for (float lim : {kin_limits_default.min_deg[i], kin_limits_default.max_deg[i]}) {
+            values.push_back(lim);
+            values.push_back(std::nextafter(lim, -inf));
+            values.push_back(std::nextafter(lim, inf));
+        }
+    }
+    uint32_t rng = 99u;
+    for (int k = 0; k < 2000; k++) {
+        rng = rng * 1664525u + 1013904223u;
+        values.push_back(static_cast<float>(static_cast<int32_t>(rng >> 8) % 40000) * 0.01f - 200.0f);
+    }
+    for (size_t start = 0; start + CIQR_NUM_JOINTS <= values.size(); start++) {
+        float q[CIQR_NUM_JOINTS];
+        std::copy(values.begin() + static_cast<long>(start), values.begin() + static_cast<long>(start) + CIQR_NUM_JOINTS, q);
+        float in[CIQR_NUM_JOINTS];
+        std::copy(q, q + CIQR_NUM_JOINTS, in);
+        const uint16_t clamped = kin_clamp_deg(&kin_limits_default, q);
+        for (unsigned j = 0; j < CIQR_NUM_JOINTS; j++) {
+            const float one = kin_clamp_joint_deg(&kin_limits_default, j, in[j]);
+            uint32_t a, b;
+            std::memcpy(&a, &one, 4);
+            std::memcpy(&b, &q[j], 4);
+            ASSERT_EQ(a, b) << start << " " << j;
+            const bool changed = std::isnan(in[j]) || std::memcmp(&in[j], &q[j], 4) != 0;
+            ASSERT_EQ(((clamped >> j) & 1u) != 0u, changed) << start << " " << j;
+            ASSERT_GE(q[j], kin_limits_default.min_deg[j]);
+            ASSERT_LE(q[j], kin_limits_default.max_deg[j]);
+        }
+    }
 }
 
 }  // namespace

@@ -415,6 +415,10 @@ typedef struct {
     /* Intermittent detection: 1 bits are the polls of the last 16 it missed as the suspect. */
     uint16_t miss_history[CIQR_NUM_JOINTS];
     uint8_t poll_first; /**< joint the next sync read's ID list starts at (it rotates) */
+    /* The CRC of the sync read of all twelve from each first joint, once it has been
+     * encoded (bit j of poll_crc_known): the same bytes every time (dxl_sync_read_encode_known). */
+    uint16_t poll_crc_known;
+    uint16_t poll_crc[CIQR_NUM_JOINTS];
     /* The tick's goal write, laid out once for goal_pkt_mask (dxl_encode_sync_write_head),
      * then only its values and CRC each tick (dxl_encode_sync_write_fill). */
     uint16_t goal_pkt_mask; /**< the servos goal_pkt is laid out for (0: none yet) */

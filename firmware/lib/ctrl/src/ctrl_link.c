@@ -26,8 +26,10 @@ uint32_t ctrl_time_ms(ctrl_t *c)
 {
     uint32_t now = hal_time_us();
     uint32_t d = now - c->clock_us;
-    c->clock_ms += d / 1000u;
-    c->clock_us = now - d % 1000u;
+    if (d >= 1000u) { /* else nothing changes: a second call in the same millisecond */
+        c->clock_ms += d / 1000u;
+        c->clock_us = now - d % 1000u;
+    }
     return c->clock_ms;
 }
 

@@ -180,20 +180,22 @@ static void slew_and_clamp(ctrl_t *c, const float q[CIQR_NUM_JOINTS], float dt_s
     float step = CTRL_PF(c, CTRL_P_MAX_SPEED) * (dt_s < 2.0f * tick_s ? dt_s : 2.0f * tick_s);
     /* The compares through ciqr_fcmp.h (no soft-float call each on the M3);
      * step is never NaN (a product of bounded parameters). */
+    /* Each command into the joint limits as it is made (kin_clamp_deg() joint by joint). */
     for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
+        float cmd;
         if (!c->armed) {
             /* Limp: the command follows the joint, so ARM starts from here. */
-            c->sv.cmd_deg[j] = (c->sv.present_mask & (1u << j)) != 0u ? c->sv.present_deg[j] : q[j];
-            continue;
+            cmd = (c->sv.present_mask & (1u << j)) != 0u ? c->sv.present_deg[j] : q[j];
+        } else {
+            float d = q[j] - c->sv.cmd_deg[j];
+            if (!ciqr_le_f32_bits_finite(ciqr_le_f32_bits(d))) {
+                d = 0.0f;
+            }
+            d = ciqr_f32_gt(d, step) ? step : (ciqr_f32_lt(d, -step) ? -step : d);
+            cmd = c->sv.cmd_deg[j] + d;
         }
-        float d = q[j] - c->sv.cmd_deg[j];
-        if (!ciqr_le_f32_bits_finite(ciqr_le_f32_bits(d))) {
-            d = 0.0f;
-        }
-        d = ciqr_f32_gt(d, step) ? step : (ciqr_f32_lt(d, -step) ? -step : d);
-        c->sv.cmd_deg[j] += d;
+        c->sv.cmd_deg[j] = kin_clamp_joint_deg(&kin_limits_default, j, cmd);
     }
-    (void)kin_clamp_deg(&kin_limits_default, c->sv.cmd_deg);
 }
 
 void ctrl_motion_tick(ctrl_t *c, uint32_t dt_us)

@@ -30,10 +30,6 @@
 
 static const dxl_model_t *const k_model = &dxl_model_xl320;
 
-#if CIQR_NUM_JOINTS != 12
-#error "poll()'s table of servo IDs is written for 12 joints"
-#endif
-
 static void poll(ctrl_t *c, uint16_t mask, uint32_t now_us);
 
 static uint8_t servo_id(unsigned joint) { return (uint8_t)(joint + 1u); }
@@ -358,14 +354,21 @@ void ctrl_disarm(ctrl_t *c, uint32_t cause)
  * from a clean read sent nothing at all; one missing from a noisy read may
  * have answered into the noise (the intermittent rule tells them apart).
  */
-static bool sync_read(ctrl_t *c)
+static bool sync_read(ctrl_t *c, int all_from)
 {
-    dxl_encoded_t e = dxl_sync_read_encode(&c->sr, c->tx_buf, tx_cap(c));
+    /* The read of all twelve from joint @p all_from (-1: another list) is one of
+     * twelve fixed packets: its CRC is kept once known. */
+    const uint16_t known = all_from >= 0 ? (uint16_t)(c->sv.poll_crc_known & (1u << all_from)) : 0u;
+    dxl_encoded_t e = known != 0u ? dxl_sync_read_encode_known(&c->sr, c->tx_buf, tx_cap(c), c->sv.poll_crc[all_from])
+                                  : dxl_sync_read_encode(&c->sr, c->tx_buf, tx_cap(c));
     if (e.err != CIQR_OK) {
         return false;
     }
-    hal_bus_write(c->tx_buf, e.len);
-    dxl_sync_read_restart(&c->sr);
+    if (all_from >= 0 && known == 0u && e.len == DXL_SYNC_READ_SIZE_PLAIN(c->sr.n_ids)) {
+        c->sv.poll_crc[all_from] = ciqr_le_get_u16(c->tx_buf + e.len - DXL_CRC_SIZE);
+        c->sv.poll_crc_known |= (uint16_t)(1u << all_from);
+    }
+    hal_bus_write(c->tx_buf, e.len); /* the read was restarted by its init or rotation (poll) */
     dxl_parser_reset(&c->parser);
     const dxl_parser_stats_t before = dxl_parser_get_stats(&c->parser);
     uint32_t timeout_us = CTRL_PU(c, CTRL_P_BUS_TIMEOUT);
@@ -642,31 +645,31 @@ static void poll(ctrl_t *c, uint16_t mask, uint32_t now_us)
     if (mask == 0u) {
         return;
     }
-    /* Every servo ID twice over: the poll order of all twelve from any first joint. */
-    static const uint8_t k_ids_twice[2u * CIQR_NUM_JOINTS] = {1u, 2u, 3u, 4u, 5u, 6u, 7u, 8u, 9u, 10u, 11u, 12u,
-                                                              1u, 2u, 3u, 4u, 5u, 6u, 7u, 8u, 9u, 10u, 11u, 12u};
-    uint8_t some[CIQR_NUM_JOINTS];
     const unsigned first = c->sv.poll_first % CIQR_NUM_JOINTS;
-    const uint8_t *ids = &k_ids_twice[first];
-    size_t n = CIQR_NUM_JOINTS;
+    c->sv.poll_first = (uint8_t)(first + 1u < CIQR_NUM_JOINTS ? first + 1u : 0u);
     /* The order rotates by one joint a poll: no servo is always the first,
-     * whose silence cannot be told from a stalled bus (the intermittent rule). */
-    if (mask != CTRL_ALL_JOINTS) {
-        n = 0u;
+     * whose silence cannot be told from a stalled bus (the intermittent rule).
+     * All twelve in the read (only this poll sets it, and only the full list
+     * has twelve) from the joint before this one: the same list turned round
+     * by one. Else it is set up again (the list follows the faults). */
+    const unsigned before = first > 0u ? first - 1u : CIQR_NUM_JOINTS - 1u;
+    if (mask == CTRL_ALL_JOINTS && c->sr.n_ids == CIQR_NUM_JOINTS && c->sr.ids[0] == servo_id(before)) {
+        dxl_sync_read_rotate(&c->sr);
+    } else {
+        uint8_t ids[CIQR_NUM_JOINTS];
+        size_t n = 0u;
         for (unsigned k = 0u, j = first; k < CIQR_NUM_JOINTS; k++) {
             if ((mask & (1u << j)) != 0u) {
-                some[n++] = servo_id(j);
+                ids[n++] = servo_id(j);
             }
             j = j + 1u < CIQR_NUM_JOINTS ? j + 1u : 0u;
         }
-        ids = some;
+        if (dxl_sync_read_init(&c->sr, CTRL_READ_ADDR, CTRL_READ_LEN, ids, n) != CIQR_OK) {
+            return;
+        }
     }
-    c->sv.poll_first = (uint8_t)(first + 1u < CIQR_NUM_JOINTS ? first + 1u : 0u);
-    /* Set up every time (a copy of a dozen IDs): the list follows the faults. */
-    if (dxl_sync_read_init(&c->sr, CTRL_READ_ADDR, CTRL_READ_LEN, ids, n) == CIQR_OK) {
-        bool clean = sync_read(c);
-        check_poll(c, now_us, clean);
-    }
+    bool clean = sync_read(c, mask == CTRL_ALL_JOINTS ? (int)first : -1);
+    check_poll(c, now_us, clean);
 }
 
 void ctrl_servo_io(ctrl_t *c, uint32_t now_us)

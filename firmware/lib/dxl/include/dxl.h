@@ -408,8 +408,30 @@ ciqr_err_t dxl_sync_read_init(dxl_sync_read_t *sr, uint16_t address, uint16_t le
 /** The instruction packet of @p sr (DXL_SYNC_READ_SIZE_MAX(n_ids) bytes suffice). CIQR_ERR_ARG for NULL. */
 dxl_encoded_t dxl_sync_read_encode(const dxl_sync_read_t *sr, uint8_t *dst, size_t dst_cap);
 
+/** Bytes of the instruction packet of a sync read of @p n_ids servos that needs no stuffing. */
+#define DXL_SYNC_READ_SIZE_PLAIN(n_ids) (DXL_HEADER_SIZE + 5u + (size_t)(n_ids) + DXL_CRC_SIZE)
+
+/**
+ * dxl_sync_read_encode() of a request encoded before: @p crc is the CRC (the
+ * last two bytes, little-endian) of an earlier dxl_sync_read_encode() of the
+ * same IDs, address and length that came out plain
+ * (DXL_SYNC_READ_SIZE_PLAIN(n_ids) bytes). The same bytes, without computing
+ * the CRC again: for a poller that asks a few requests in turn and keeps
+ * their CRCs. A wrong @p crc gives a packet the servos drop. CIQR_ERR_ARG for
+ * NULL, CIQR_ERR_NO_SPACE when @p dst_cap is short.
+ */
+dxl_encoded_t dxl_sync_read_encode_known(const dxl_sync_read_t *sr, uint8_t *dst, size_t dst_cap, uint16_t crc);
+
 /** Forget the previous answers before the next transaction. NULL is ignored. */
 void dxl_sync_read_restart(dxl_sync_read_t *sr);
+
+/**
+ * The request of @p sr turned round by one (its first ID asked last, the
+ * others one place earlier), the previous answers forgotten: what
+ * dxl_sync_read_init() of that list does, without checking the IDs again
+ * (a turn keeps them unique). For a poll order that rotates. NULL is ignored.
+ */
+void dxl_sync_read_rotate(dxl_sync_read_t *sr);
 
 /**
  * Take one parsed packet. CIQR_OK: stored. CIQR_ERR_TYPE: not a status packet

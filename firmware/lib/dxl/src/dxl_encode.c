@@ -290,14 +290,20 @@ dxl_encoded_t dxl_encode_sync_read(uint8_t *dst, size_t dst_cap, uint16_t addres
     return dxl_encode_sync_read_checked(dst, dst_cap, address, length, ids, n_ids);
 }
 
+void dxl_encode_sync_read_layout(uint8_t *dst, uint16_t address, uint16_t length, const uint8_t *ids, size_t n_ids)
+{
+    plain_sync_head(dst, DXL_SYNC_READ_SIZE_PLAIN(n_ids) - DXL_HEADER_SIZE, (uint8_t)DXL_INST_SYNC_READ, address,
+                    length);
+    memcpy(dst + 12, ids, n_ids);
+}
+
 dxl_encoded_t dxl_encode_sync_read_checked(uint8_t *dst, size_t dst_cap, uint16_t address, uint16_t length,
                                            const uint8_t *ids, size_t n_ids)
 {
     /* Per tick: plain stores first, as dxl_encode_sync_write_values(). */
-    const size_t plain = DXL_HEADER_SIZE + 5u + n_ids + DXL_CRC_SIZE;
+    const size_t plain = DXL_SYNC_READ_SIZE_PLAIN(n_ids);
     if (dst_cap >= plain) {
-        plain_sync_head(dst, plain - DXL_HEADER_SIZE, (uint8_t)DXL_INST_SYNC_READ, address, length);
-        memcpy(dst + 12, ids, n_ids);
+        dxl_encode_sync_read_layout(dst, address, length, ids, n_ids);
         if (seal_plain(dst, plain)) {
             return result(plain, CIQR_OK);
         }

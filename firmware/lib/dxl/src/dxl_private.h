@@ -41,6 +41,11 @@ static inline size_t dxl_parser_max_length(const dxl_parser_t *p)
 
 /* dxl_encode_sync_read() of arguments already checked (dxl_sync_read_init()
  * checked the IDs once; dst is not NULL and the range is valid). */
+/* The plain sync read request of arguments already checked in dst (which has
+ * DXL_SYNC_READ_SIZE_PLAIN(n_ids) bytes), but its CRC: header, address,
+ * length, IDs. */
+void dxl_encode_sync_read_layout(uint8_t *dst, uint16_t address, uint16_t length, const uint8_t *ids, size_t n_ids);
+
 dxl_encoded_t dxl_encode_sync_read_checked(uint8_t *dst, size_t dst_cap, uint16_t address, uint16_t length,
                                            const uint8_t *ids, size_t n_ids);
 

@@ -75,6 +75,24 @@ dxl_encoded_t dxl_sync_read_encode(const dxl_sync_read_t *sr, uint8_t *dst, size
     return dxl_encode_sync_read_checked(dst, dst_cap, sr->address, sr->length, sr->ids, sr->n_ids);
 }
 
+dxl_encoded_t dxl_sync_read_encode_known(const dxl_sync_read_t *sr, uint8_t *dst, size_t dst_cap, uint16_t crc)
+{
+    dxl_encoded_t r = {0u, CIQR_ERR_ARG};
+    if (sr == NULL || dst == NULL) {
+        return r;
+    }
+    r.len = DXL_SYNC_READ_SIZE_PLAIN(sr->n_ids);
+    if (dst_cap < r.len) {
+        r.len = 0u;
+        r.err = CIQR_ERR_NO_SPACE;
+        return r;
+    }
+    dxl_encode_sync_read_layout(dst, sr->address, sr->length, sr->ids, sr->n_ids);
+    ciqr_le_put_u16(dst + r.len - DXL_CRC_SIZE, crc);
+    r.err = CIQR_OK;
+    return r;
+}
+
 void dxl_sync_read_restart(dxl_sync_read_t *sr)
 {
     if (sr == NULL) {
@@ -85,6 +103,19 @@ void dxl_sync_read_restart(dxl_sync_read_t *sr)
     sr->answered = 0;
     sr->valid = 0;
     sr->alerts = 0;
+}
+
+void dxl_sync_read_rotate(dxl_sync_read_t *sr)
+{
+    if (sr == NULL) {
+        return;
+    }
+    if (sr->n_ids > 1u) {
+        const uint8_t first = sr->ids[0];
+        memmove(sr->ids, sr->ids + 1, sr->n_ids - 1u);
+        sr->ids[sr->n_ids - 1u] = first;
+    }
+    dxl_sync_read_restart(sr);
 }
 
 static int index_of(const dxl_sync_read_t *sr, uint8_t id)

@@ -49,6 +49,7 @@
 #include <stdint.h>
 
 #include "ciqr_err.h"
+#include "ciqr_fcmp.h"
 #include "ciqr_robot.h"
 
 #define KIN_PI 3.14159265358979f
@@ -185,5 +186,21 @@ ciqr_err_t kin_ik_body(const kin_geom_t *geom, const kin_mount_t *mount, const k
  *         0 and nothing done for NULL arguments.
  */
 uint16_t kin_clamp_deg(const kin_limits_t *lim, float q_deg[CIQR_NUM_JOINTS]);
+
+/**
+ * kin_clamp_deg() of joint @p i alone: @p v (deg) into @p lim's range, a NaN
+ * as 0 deg. For a loop that makes the targets one by one (the firmware's
+ * slew limit) and clamps each as it goes; kin_clamp_deg() runs it per joint.
+ */
+static inline float kin_clamp_joint_deg(const kin_limits_t *lim, unsigned i, float v)
+{
+    if (ciqr_f32_is_nan(v)) {
+        v = 0.0f; /* the servo centre, then into the limits like any other value */
+    }
+    if (ciqr_f32_lt(v, lim->min_deg[i])) {
+        return lim->min_deg[i];
+    }
+    return ciqr_f32_gt(v, lim->max_deg[i]) ? lim->max_deg[i] : v;
+}
 
 #endif /* KIN_H */

@@ -4,6 +4,7 @@
 #include "kin.h"
 
 #include "ciqr_fcmp.h"
+#include "ciqr_le.h"
 
 #include <math.h>
 #include <stddef.h>
@@ -58,22 +59,14 @@ uint16_t kin_clamp_deg(const kin_limits_t *lim, float q_deg[CIQR_NUM_JOINTS])
     /* Every tick, every joint: the compares through ciqr_fcmp.h (a limit is
      * never NaN: kin_limits_check), no soft-float call each on the M3. */
     uint16_t clamped = 0u;
-    for (int i = 0; i < CIQR_NUM_JOINTS; ++i) {
-        const float lo = lim->min_deg[i];
-        const float hi = lim->max_deg[i];
-        float v = q_deg[i];
-        if (ciqr_f32_is_nan(v)) {
-            v = 0.0f; /* the servo centre, then into the limits like any other value */
+    for (unsigned i = 0u; i < CIQR_NUM_JOINTS; ++i) {
+        const float v = q_deg[i];
+        const float out = kin_clamp_joint_deg(lim, i, v);
+        /* Changed: NaN, or moved to a limit (strictly beyond it, so other bits). */
+        if (ciqr_f32_is_nan(v) || ciqr_le_f32_bits(out) != ciqr_le_f32_bits(v)) {
             clamped |= (uint16_t)(1u << i);
         }
-        if (ciqr_f32_lt(v, lo)) {
-            v = lo;
-            clamped |= (uint16_t)(1u << i);
-        } else if (ciqr_f32_gt(v, hi)) {
-            v = hi;
-            clamped |= (uint16_t)(1u << i);
-        }
-        q_deg[i] = v;
+        q_deg[i] = out;
     }
     return clamped;
 }
