@@ -90,17 +90,13 @@ static inline uint32_t crc_pair(uint32_t crc, const uint8_t *d)
     return (uint32_t)(uint16_t)(dxl_crc_table2[(uint8_t)((crc >> 8) ^ d[0])] ^ dxl_crc_table[(uint8_t)(crc ^ d[1])]);
 }
 
-/* Eight bytes a loop round (four steps), so the loop's own count and branch
- * are paid once per eight bytes; then four, two, one. */
+/* Four bytes a loop round (two steps), so the loop's own count and branch
+ * are paid once per four bytes. */
 uint32_t dxl_crc_run(uint32_t crc, const uint8_t *d, size_t n)
 {
-    const uint8_t *end = d + (n & ~(size_t)7u);
-    for (; d != end; d += 8) {
-        crc = crc_pair(crc_pair(crc_pair(crc_pair(crc, d), d + 2), d + 4), d + 6);
-    }
-    if ((n & 4u) != 0u) {
+    const uint8_t *end = d + (n & ~(size_t)3u);
+    for (; d != end; d += 4) {
         crc = crc_pair(crc_pair(crc, d), d + 2);
-        d += 4;
     }
     if ((n & 2u) != 0u) {
         crc = crc_pair(crc, d);

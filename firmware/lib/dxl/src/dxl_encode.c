@@ -246,15 +246,21 @@ dxl_encoded_t dxl_encode_reg_write(uint8_t *dst, size_t dst_cap, uint8_t id, uin
  * them, so it is looked for first), false when the packet must be built
  * again through the writer.
  */
+bool dxl_has_stuffing_pattern(const uint8_t *r, size_t n)
+{
+    const uint8_t *end = r + n;
+    for (const uint8_t *fd = memchr(r, 0xFD, n); fd != NULL; fd = memchr(fd + 1, 0xFD, (size_t)(end - fd - 1))) {
+        if (fd - r >= 2 && fd[-1] == 0xFFu && fd[-2] == 0xFFu) {
+            return true;
+        }
+    }
+    return false;
+}
+
 static bool seal_plain(uint8_t *dst, size_t plain)
 {
-    const uint8_t *region = dst + DXL_HEADER_SIZE;
-    const size_t region_len = plain - DXL_HEADER_SIZE - DXL_CRC_SIZE;
-    for (const uint8_t *fd = memchr(region, 0xFD, region_len); fd != NULL;
-         fd = memchr(fd + 1, 0xFD, region_len - (size_t)(fd + 1 - region))) {
-        if (fd - region >= 2 && fd[-1] == 0xFFu && fd[-2] == 0xFFu) {
-            return false;
-        }
+    if (dxl_has_stuffing_pattern(dst + DXL_HEADER_SIZE, plain - DXL_HEADER_SIZE - DXL_CRC_SIZE)) {
+        return false;
     }
     const uint32_t crc = dxl_crc_run(DXL_CRC_AFTER_HEADER, dst + DXL_HEADER_START_SIZE,
                                      plain - DXL_CRC_SIZE - DXL_HEADER_START_SIZE);

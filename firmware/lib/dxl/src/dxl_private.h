@@ -2,6 +2,7 @@
 #ifndef DXL_PRIVATE_H
 #define DXL_PRIVATE_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -38,6 +39,11 @@ static inline size_t dxl_parser_max_length(const dxl_parser_t *p)
     const size_t fits = p->cap - DXL_HEADER_SIZE;
     return (fits < 0xFFFFu - DXL_HEADER_SIZE) ? fits : 0xFFFFu - DXL_HEADER_SIZE;
 }
+
+/* True when @p r (@p n bytes of INST..PARAM as they go on the wire) holds an
+ * FD after FF FF: a stuffing byte or a pattern lacking one, so not a plain
+ * region (FD is rare in them, so only the FDs are visited; dxl_encode.c). */
+bool dxl_has_stuffing_pattern(const uint8_t *r, size_t n);
 
 /* dxl_encode_sync_read() of arguments already checked (dxl_sync_read_init()
  * checked the IDs once; dst is not NULL and the range is valid). */

@@ -78,18 +78,16 @@ dxl_encoded_t dxl_sync_read_encode(const dxl_sync_read_t *sr, uint8_t *dst, size
 dxl_encoded_t dxl_sync_read_encode_known(const dxl_sync_read_t *sr, uint8_t *dst, size_t dst_cap, uint16_t crc)
 {
     dxl_encoded_t r = {0u, CIQR_ERR_ARG};
-    if (sr == NULL || dst == NULL) {
-        return r;
-    }
-    r.len = DXL_SYNC_READ_SIZE_PLAIN(sr->n_ids);
-    if (dst_cap < r.len) {
-        r.len = 0u;
+    if (sr != NULL && dst != NULL) {
+        const size_t len = DXL_SYNC_READ_SIZE_PLAIN(sr->n_ids);
         r.err = CIQR_ERR_NO_SPACE;
-        return r;
+        if (dst_cap >= len) {
+            dxl_encode_sync_read_layout(dst, sr->address, sr->length, sr->ids, sr->n_ids);
+            ciqr_le_put_u16(dst + len - DXL_CRC_SIZE, crc);
+            r.len = len;
+            r.err = CIQR_OK;
+        }
     }
-    dxl_encode_sync_read_layout(dst, sr->address, sr->length, sr->ids, sr->n_ids);
-    ciqr_le_put_u16(dst + r.len - DXL_CRC_SIZE, crc);
-    r.err = CIQR_OK;
     return r;
 }
 
@@ -169,19 +167,6 @@ ciqr_err_t dxl_sync_read_accept(dxl_sync_read_t *sr, const dxl_packet_t *pkt)
     return CIQR_OK;
 }
 
-/* True when @p r (@p n bytes of INST..PARAM as received) holds an FD after
- * FF FF: a stuffing byte or a pattern lacking one, so not a plain region. */
-static bool has_stuffing_pattern(const uint8_t *r, size_t n)
-{
-    const uint8_t *end = r + n;
-    for (const uint8_t *fd = memchr(r, 0xFD, n); fd != NULL; fd = memchr(fd + 1, 0xFD, (size_t)(end - fd - 1))) {
-        if (fd - r >= 2 && fd[-1] == 0xFFu && fd[-2] == 0xFFu) {
-            return true;
-        }
-    }
-    return false;
-}
-
 typedef uint64_t word_t; /* the word copy_finds_fd() works in: two cover the XL-320 block of 14 bytes */
 
 /* The bytes of @p w (a word read from memory) that are 0xFD, as the top bit
@@ -216,7 +201,7 @@ static bool copy_bytes_finds_fd(uint8_t *dst, const uint8_t *src, size_t n)
 
 /*
  * Copy @p n bytes from @p src to @p dst, and say whether one of them is 0xFD,
- * the byte a stuffing pattern FF FF FD needs (then has_stuffing_pattern()
+ * the byte a stuffing pattern FF FF FD needs (then dxl_has_stuffing_pattern()
  * tells). A block of one to two words goes as its first and its last word
  * (they may overlap); no byte past @p n is read or written.
  */
@@ -276,7 +261,7 @@ __attribute__((noinline)) static size_t take_expected(dxl_sync_read_t *sr, dxl_p
         /* A stuffing pattern needs an FD after FF FF inside INST..PARAM; INST
          * is 0x55, so the FD is in the data. */
         if (copy_finds_fd(sr->data[i], a + DXL_HEADER_SIZE + 2u, n_data) &&
-            has_stuffing_pattern(a + DXL_HEADER_SIZE, length - DXL_CRC_SIZE)) {
+            dxl_has_stuffing_pattern(a + DXL_HEADER_SIZE, length - DXL_CRC_SIZE)) {
             break;
         }
         sr->error[i] = a[DXL_HEADER_SIZE + 1u];
