@@ -179,8 +179,8 @@ static void slew_and_clamp(ctrl_t *c, const float q[CIQR_NUM_JOINTS], float dt_s
     float tick_s = 1.0f / (float)CTRL_PU(c, CTRL_P_CTRL_RATE);
     float step = CTRL_PF(c, CTRL_P_MAX_SPEED) * (dt_s < 2.0f * tick_s ? dt_s : 2.0f * tick_s);
     /* The compares through ciqr_fcmp.h (no soft-float call each on the M3);
-     * step is never NaN (a product of bounded parameters). */
-    /* Each command into the joint limits as it is made (kin_clamp_deg() joint by joint). */
+     * step is never NaN (a product of bounded parameters). Each command goes
+     * into the joint limits as it is made (kin_clamp_deg(), joint by joint). */
     for (unsigned j = 0u; j < CIQR_NUM_JOINTS; j++) {
         float cmd;
         if (!c->armed) {
