@@ -246,15 +246,21 @@ dxl_encoded_t dxl_encode_reg_write(uint8_t *dst, size_t dst_cap, uint8_t id, uin
  * them, so it is looked for first), false when the packet must be built
  * again through the writer.
  */
+bool dxl_has_stuffing_pattern(const uint8_t *r, size_t n)
+{
+    const uint8_t *end = r + n;
+    for (const uint8_t *fd = memchr(r, 0xFD, n); fd != NULL; fd = memchr(fd + 1, 0xFD, (size_t)(end - fd - 1))) {
+        if (fd - r >= 2 && fd[-1] == 0xFFu && fd[-2] == 0xFFu) {
+            return true;
+        }
+    }
+    return false;
+}
+
 static bool seal_plain(uint8_t *dst, size_t plain)
 {
-    const uint8_t *region = dst + DXL_HEADER_SIZE;
-    const size_t region_len = plain - DXL_HEADER_SIZE - DXL_CRC_SIZE;
-    for (const uint8_t *fd = memchr(region, 0xFD, region_len); fd != NULL;
-         fd = memchr(fd + 1, 0xFD, region_len - (size_t)(fd + 1 - region))) {
-        if (fd - region >= 2 && fd[-1] == 0xFFu && fd[-2] == 0xFFu) {
-            return false;
-        }
+    if (dxl_has_stuffing_pattern(dst + DXL_HEADER_SIZE, plain - DXL_HEADER_SIZE - DXL_CRC_SIZE)) {
+        return false;
     }
     const uint32_t crc = dxl_crc_run(DXL_CRC_AFTER_HEADER, dst + DXL_HEADER_START_SIZE,
                                      plain - DXL_CRC_SIZE - DXL_HEADER_START_SIZE);
@@ -290,14 +296,20 @@ dxl_encoded_t dxl_encode_sync_read(uint8_t *dst, size_t dst_cap, uint16_t addres
     return dxl_encode_sync_read_checked(dst, dst_cap, address, length, ids, n_ids);
 }
 
+void dxl_encode_sync_read_layout(uint8_t *dst, uint16_t address, uint16_t length, const uint8_t *ids, size_t n_ids)
+{
+    plain_sync_head(dst, DXL_SYNC_READ_SIZE_PLAIN(n_ids) - DXL_HEADER_SIZE, (uint8_t)DXL_INST_SYNC_READ, address,
+                    length);
+    memcpy(dst + 12, ids, n_ids);
+}
+
 dxl_encoded_t dxl_encode_sync_read_checked(uint8_t *dst, size_t dst_cap, uint16_t address, uint16_t length,
                                            const uint8_t *ids, size_t n_ids)
 {
     /* Per tick: plain stores first, as dxl_encode_sync_write_values(). */
-    const size_t plain = DXL_HEADER_SIZE + 5u + n_ids + DXL_CRC_SIZE;
+    const size_t plain = DXL_SYNC_READ_SIZE_PLAIN(n_ids);
     if (dst_cap >= plain) {
-        plain_sync_head(dst, plain - DXL_HEADER_SIZE, (uint8_t)DXL_INST_SYNC_READ, address, length);
-        memcpy(dst + 12, ids, n_ids);
+        dxl_encode_sync_read_layout(dst, address, length, ids, n_ids);
         if (seal_plain(dst, plain)) {
             return result(plain, CIQR_OK);
         }

@@ -2,6 +2,7 @@
 #ifndef DXL_PRIVATE_H
 #define DXL_PRIVATE_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -39,8 +40,18 @@ static inline size_t dxl_parser_max_length(const dxl_parser_t *p)
     return (fits < 0xFFFFu - DXL_HEADER_SIZE) ? fits : 0xFFFFu - DXL_HEADER_SIZE;
 }
 
+/* True when @p r (@p n bytes of INST..PARAM as they go on the wire) holds an
+ * FD after FF FF: a stuffing byte or a pattern lacking one, so not a plain
+ * region (FD is rare in them, so only the FDs are visited; dxl_encode.c). */
+bool dxl_has_stuffing_pattern(const uint8_t *r, size_t n);
+
 /* dxl_encode_sync_read() of arguments already checked (dxl_sync_read_init()
  * checked the IDs once; dst is not NULL and the range is valid). */
+/* The plain sync read request of arguments already checked in dst (which has
+ * DXL_SYNC_READ_SIZE_PLAIN(n_ids) bytes), but its CRC: header, address,
+ * length, IDs. */
+void dxl_encode_sync_read_layout(uint8_t *dst, uint16_t address, uint16_t length, const uint8_t *ids, size_t n_ids);
+
 dxl_encoded_t dxl_encode_sync_read_checked(uint8_t *dst, size_t dst_cap, uint16_t address, uint16_t length,
                                            const uint8_t *ids, size_t n_ids);
 
