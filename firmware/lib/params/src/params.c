@@ -225,6 +225,18 @@ const params_desc_t *params_desc(const params_t *p, size_t index)
     return &p->desc[index];
 }
 
+/* strcmp(a, b) == 0 as a byte loop: the only strcmp a board image would
+ * link, and newlib's (word-wise, for long strings) costs 732 B of flash for
+ * names of at most PARAMS_NAME_LEN_MAX bytes looked up on a host request. */
+static bool names_equal(const char *a, const char *b)
+{
+    while (*a != '\0' && *a == *b) {
+        a++;
+        b++;
+    }
+    return *a == *b;
+}
+
 ciqr_err_t params_find(const params_t *p, const char *name, size_t *index)
 {
     if (p == NULL || name == NULL || index == NULL) {
@@ -236,8 +248,8 @@ ciqr_err_t params_find(const params_t *p, const char *name, size_t *index)
     }
     for (size_t i = 0; i < p->count; i++) {
         /* Both are terminated now (the query within n + 1 bytes, as checked),
-         * and strcmp stops at the first difference: no read past either. */
-        if (strcmp(p->desc[i].name, name) == 0) {
+         * and the compare stops at the first difference: no read past either. */
+        if (names_equal(p->desc[i].name, name)) {
             *index = i;
             return CIQR_OK;
         }
