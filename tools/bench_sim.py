@@ -34,7 +34,11 @@ Side by side, on the same robot model:
             inside stepSimulation alone, timed in C by the native stepper
             (sim/native/bullet_world.c) during the split runs below (as many
             as the fil runs, the least kept, as for fil). The
-            issue's target: fil at >= 0.95x its speed (and of replay's).
+            issue's target: fil at >= 0.95x its speed (and of replay's),
+            judged on the median of ratios each taken inside one untimed
+            fil run (stepSimulation timed in C there, the clock's cost left
+            out): the ratio of best-of-N figures from different runs moves
+            with the machine's speed between runs.
 
 RTF = simulated seconds / seconds taken; "cpu" divides by this process's CPU
 time, which a loaded machine disturbs far less than the wall clock. Each
@@ -58,6 +62,7 @@ import cProfile
 import json
 import os
 import pstats
+import statistics
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -349,6 +354,25 @@ def _native_fil_split(fil, loop, args) -> dict[str, float]:
     return spent
 
 
+def fil_same_run_ratio(args) -> float:
+    """stepSimulation's CPU time over the whole fil run's, both from ONE run:
+    the native stepper times stepSimulation in C during an otherwise untimed
+    fil run, and its clock reads (one pair a step) are taken off the run's
+    CPU time, so the loop's ratio does not move with the machine's speed
+    between runs. NaN without the native stepper."""
+    fil = _fil_session(args)
+    try:
+        stepper = fil.world.native_stepper
+        if stepper is None:
+            return float("nan")
+        stepper.time_bullet()
+        _, cpu, _ = _timed(lambda: fil.run(args.duration))
+        steps = round(args.duration / fil.world.settings.sim_time_step_s)
+        return stepper.bullet_cpu_s / (cpu - steps * stepper.clock_pair_s)
+    finally:
+        fil.close()
+
+
 def _stepping_reason(args) -> str:
     from ciqr_sim.world import World, WorldSettings
 
@@ -464,10 +488,18 @@ def main() -> int:
                   f"{1e9 * split['clock_pair_s']:.0f} ns a step left out): {per_bullet:.1f} ms: "
                   f"bare stepSimulation of this very walk")
             walk = results["bullet-walk"] = Timing("bullet-walk", fil.sim_s, float("nan"), split["bullet"])
-            ratio = walk.cpu_s / fil.cpu_s
+            across = walk.cpu_s / fil.cpu_s
+            # The target is judged on ratios taken inside single runs: the
+            # ratio of two best-of-N figures from different runs moved by
+            # more than the target's 5 % margin on a machine whose speed drifts.
+            ratios = sorted(fil_same_run_ratio(args) for _ in range(max(3, args.repeat)))
+            ratio = statistics.median(ratios)
+            walk.split_s["same_run_ratios"] = ratios
+            print(f"  stepSimulation / fil cpu time within each of {len(ratios)} runs: median {ratio:.3f}x "
+                  f"({ratios[0]:.3f}-{ratios[-1]:.3f}); across runs (best of {args.repeat} each) {across:.3f}x "
+                  f"(RTF cpu {fil.rtf_cpu:.2f} vs {walk.rtf_cpu:.2f})")
             print(f"  target (in-process loop >= {TARGET_OF_BULLET:.2f}x bare stepSimulation of the same walk): "
-                  f"{'met' if ratio >= TARGET_OF_BULLET else 'NOT met'} ({ratio:.3f}x: RTF cpu {fil.rtf_cpu:.2f} "
-                  f"vs {walk.rtf_cpu:.2f})")
+                  f"{'met' if ratio >= TARGET_OF_BULLET else 'NOT met'} ({ratio:.3f}x, the median within runs)")
         else:
             print("  (stepSimulation's own time inside the walk needs the native stepper: "
                   f"{_stepping_reason(args)})")
