@@ -49,6 +49,59 @@ Bytes xl320_block(uint16_t position, uint16_t speed, uint8_t voltage, uint8_t te
     return b;
 }
 
+// The same line through the fast path (a: dxl_sync_read_feed) and through the
+// plain parser loop with dxl_sync_read_accept (b), @p chunk bytes at a time.
+void feed_both(dxl_sync_read_t &a, dxl_parser_t &pa, dxl_sync_read_t &b, dxl_parser_t &pb, const Bytes &line,
+               size_t chunk)
+{
+    for (size_t off = 0; off < line.size(); off += chunk) {
+        const size_t n = std::min(chunk, line.size() - off);
+        ASSERT_EQ(dxl_sync_read_feed(&a, &pa, line.data() + off, n), CIQR_OK);
+        size_t used = 0, done = 0;
+        dxl_packet_t pkt;
+        while (dxl_parser_feed(&pb, line.data() + off + done, n - done, &used, &pkt) == CIQR_OK) {
+            done += used;
+            (void)dxl_sync_read_accept(&b, &pkt);
+        }
+    }
+}
+
+// Both ends of the line finished, and the two reads the same: verdict, masks,
+// every answered error, every valid row of @p length bytes, parser counters.
+void expect_same_reads(dxl_sync_read_t &a, dxl_parser_t &pa, dxl_sync_read_t &b, dxl_parser_t &pb, size_t n_ids,
+                       uint16_t length)
+{
+    const ciqr_err_t fa = dxl_sync_read_finish(&a, &pa);
+    dxl_packet_t pkt;
+    while (dxl_parser_flush(&pb, &pkt) == CIQR_OK) {
+        (void)dxl_sync_read_accept(&b, &pkt);
+    }
+    EXPECT_EQ(fa == CIQR_OK, dxl_sync_read_missing(&b) == 0u);
+    EXPECT_EQ(a.answered, b.answered);
+    EXPECT_EQ(a.valid, b.valid);
+    EXPECT_EQ(a.alerts, b.alerts);
+    EXPECT_EQ(a.next, b.next);
+    EXPECT_EQ(a.unexpected, b.unexpected);
+    for (size_t k = 0; k < n_ids; k++) {
+        if ((a.answered >> k) & 1u) {
+            EXPECT_EQ(a.error[k], b.error[k]) << k;
+        }
+        if ((a.valid >> k) & 1u) {
+            EXPECT_EQ(Bytes(a.data[k], a.data[k] + length), Bytes(b.data[k], b.data[k] + length)) << k;
+        }
+    }
+    const dxl_parser_stats_t sa = dxl_parser_get_stats(&pa), sb = dxl_parser_get_stats(&pb);
+    EXPECT_EQ(sa.rx_bytes, sb.rx_bytes);
+    EXPECT_EQ(sa.packets, sb.packets);
+    EXPECT_EQ(sa.crc_errors, sb.crc_errors);
+    EXPECT_EQ(sa.dropped_bytes, sb.dropped_bytes);
+    EXPECT_EQ(sa.format_errors, sb.format_errors);
+    EXPECT_EQ(sa.stuffing_errors, sb.stuffing_errors);
+    EXPECT_EQ(sa.skipped, sb.skipped);
+    EXPECT_EQ(sa.truncated, sb.truncated);
+    EXPECT_EQ(sa.overflows, sb.overflows);
+}
+
 class DxlSyncTransaction : public ::testing::Test {
 protected:
     void SetUp() override
@@ -328,46 +381,9 @@ TEST(DxlSync, FeedMatchesThePlainParserLoopOnRandomLines)
 
         dxl_sync_read_restart(&a);
         dxl_sync_read_restart(&b);
-        for (size_t off = 0; off < line_bytes.size(); off += chunk) {
-            const size_t n = std::min(chunk, line_bytes.size() - off);
-            ASSERT_EQ(dxl_sync_read_feed(&a, &pa, line_bytes.data() + off, n), CIQR_OK);
-            size_t used = 0, done = 0;
-            dxl_packet_t pkt;
-            while (dxl_parser_feed(&pb, line_bytes.data() + off + done, n - done, &used, &pkt) == CIQR_OK) {
-                done += used;
-                (void)dxl_sync_read_accept(&b, &pkt);
-            }
-        }
-        const ciqr_err_t fa = dxl_sync_read_finish(&a, &pa);
-        dxl_packet_t pkt;
-        while (dxl_parser_flush(&pb, &pkt) == CIQR_OK) {
-            (void)dxl_sync_read_accept(&b, &pkt);
-        }
+        ASSERT_NO_FATAL_FAILURE(feed_both(a, pa, b, pb, line_bytes, chunk));
         SCOPED_TRACE(trial);
-        EXPECT_EQ(fa == CIQR_OK, dxl_sync_read_missing(&b) == 0u);
-        EXPECT_EQ(a.answered, b.answered);
-        EXPECT_EQ(a.valid, b.valid);
-        EXPECT_EQ(a.alerts, b.alerts);
-        EXPECT_EQ(a.next, b.next);
-        EXPECT_EQ(a.unexpected, b.unexpected);
-        for (size_t k = 0; k < ids.size(); k++) {
-            if ((a.answered >> k) & 1u) {
-                EXPECT_EQ(a.error[k], b.error[k]) << k;
-            }
-            if ((a.valid >> k) & 1u) {
-                EXPECT_EQ(Bytes(a.data[k], a.data[k] + kBlockLength), Bytes(b.data[k], b.data[k] + kBlockLength)) << k;
-            }
-        }
-        const dxl_parser_stats_t sa = dxl_parser_get_stats(&pa), sb = dxl_parser_get_stats(&pb);
-        EXPECT_EQ(sa.rx_bytes, sb.rx_bytes);
-        EXPECT_EQ(sa.packets, sb.packets);
-        EXPECT_EQ(sa.crc_errors, sb.crc_errors);
-        EXPECT_EQ(sa.dropped_bytes, sb.dropped_bytes);
-        EXPECT_EQ(sa.format_errors, sb.format_errors);
-        EXPECT_EQ(sa.stuffing_errors, sb.stuffing_errors);
-        EXPECT_EQ(sa.skipped, sb.skipped);
-        EXPECT_EQ(sa.truncated, sb.truncated);
-        EXPECT_EQ(sa.overflows, sb.overflows);
+        expect_same_reads(a, pa, b, pb, ids.size(), kBlockLength);
         if (HasFailure()) {
             break;
         }
@@ -585,44 +601,8 @@ TEST(DxlSync, FeedMatchesThePlainParserLoopAtEveryBlockLengthOnFdRichData)
             }
             const Bytes line_bytes = cat(parts);
             const size_t chunk = next(3) == 0u ? 1u + next(30) : line_bytes.size() + 1u;
-            for (size_t off = 0; off < line_bytes.size(); off += chunk) {
-                const size_t n = std::min(chunk, line_bytes.size() - off);
-                ASSERT_EQ(dxl_sync_read_feed(&a, &pa, line_bytes.data() + off, n), CIQR_OK);
-                size_t used = 0, done = 0;
-                dxl_packet_t pkt;
-                while (dxl_parser_feed(&pb, line_bytes.data() + off + done, n - done, &used, &pkt) == CIQR_OK) {
-                    done += used;
-                    (void)dxl_sync_read_accept(&b, &pkt);
-                }
-            }
-            EXPECT_EQ(dxl_sync_read_finish(&a, &pa) == CIQR_OK, [&] {
-                dxl_packet_t pkt;
-                while (dxl_parser_flush(&pb, &pkt) == CIQR_OK) {
-                    (void)dxl_sync_read_accept(&b, &pkt);
-                }
-                return dxl_sync_read_missing(&b) == 0u;
-            }());
-            EXPECT_EQ(a.answered, b.answered);
-            EXPECT_EQ(a.valid, b.valid);
-            EXPECT_EQ(a.alerts, b.alerts);
-            EXPECT_EQ(a.next, b.next);
-            EXPECT_EQ(a.unexpected, b.unexpected);
-            for (size_t k = 0; k < ids.size(); k++) {
-                if ((a.answered >> k) & 1u) {
-                    EXPECT_EQ(a.error[k], b.error[k]) << k;
-                }
-                if ((a.valid >> k) & 1u) {
-                    EXPECT_EQ(Bytes(a.data[k], a.data[k] + length), Bytes(b.data[k], b.data[k] + length)) << k;
-                }
-            }
-            const dxl_parser_stats_t sa = dxl_parser_get_stats(&pa), sb = dxl_parser_get_stats(&pb);
-            EXPECT_EQ(sa.rx_bytes, sb.rx_bytes);
-            EXPECT_EQ(sa.packets, sb.packets);
-            EXPECT_EQ(sa.crc_errors, sb.crc_errors);
-            EXPECT_EQ(sa.dropped_bytes, sb.dropped_bytes);
-            EXPECT_EQ(sa.format_errors, sb.format_errors);
-            EXPECT_EQ(sa.stuffing_errors, sb.stuffing_errors);
-            EXPECT_EQ(sa.truncated, sb.truncated);
+            ASSERT_NO_FATAL_FAILURE(feed_both(a, pa, b, pb, line_bytes, chunk));
+            expect_same_reads(a, pa, b, pb, ids.size(), length);
             if (HasFailure()) {
                 return;
             }
